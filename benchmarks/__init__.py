@@ -1,0 +1,1 @@
+"""The harness: reference engines, reduction to (10.9), benchmarks and the CLI."""

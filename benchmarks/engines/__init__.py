@@ -1,0 +1,1 @@
+"""Reference engines: Pinocchio, MuJoCo and PyBullet behind one interface."""
