@@ -111,17 +111,18 @@ def rotation_rpy(roll: Scalar, pitch: Scalar, yaw: Scalar) -> Mat3:
 
 
 def rpy_from_rotation(R: Mat3) -> Vec3:
-    """Inverse of :func:`rotation_rpy` for numeric ``R`` (as URDF writers need)."""
+    """Inverse of :func:`rotation_rpy` for numeric ``R`` (as URDF writers need).
+
+    Accurate to rounding also near gimbal lock (pitch close to ±pi/2): yaw is
+    read off the first column, then roll and pitch from ``Rz(-yaw) R = Ry Rx``,
+    whose entries used are of order one.
+    """
     R = [[float(x) for x in row] for row in R]
-    sy = -R[2][0]
-    if abs(sy) < 1.0 - 1e-12:
-        pitch = math.asin(max(-1.0, min(1.0, sy)))
-        roll = math.atan2(R[2][1], R[2][2])
-        yaw = math.atan2(R[1][0], R[0][0])
-    else:  # gimbal lock: put everything in yaw
-        pitch = math.copysign(math.pi / 2, sy)
-        roll = 0.0
-        yaw = math.atan2(-R[0][1], R[1][1])
+    yaw = math.atan2(R[1][0], R[0][0])  # any yaw at exact gimbal lock (atan2(0, 0) = 0)
+    c, s = math.cos(yaw), math.sin(yaw)
+    cos_pitch = c * R[0][0] + s * R[1][0]
+    pitch = math.atan2(0.0 - R[2][0], cos_pitch)  # 0.0 - x: no "-0.0" in written files
+    roll = math.atan2(s * R[0][2] - c * R[1][2], c * R[1][1] - s * R[0][1])
     return (roll, pitch, yaw)
 
 
@@ -430,7 +431,7 @@ def check_inertial(link: Link, *, source: str | None = None, element: str | None
     scale = max(1e-300, float(np.max(np.abs(A))))
     if not np.allclose(A, A.T, rtol=0, atol=1e-12 * scale):
         raise ModelError("inertia tensor is not symmetric", source=source, element=element)
-    w = np.linalg.eigvalsh(0.5 * (A + A.T))
+    w = np.linalg.eigvalsh(0.5 * A + 0.5 * A.T)  # not 0.5 * (A + A.T): no overflow near the largest double
     if not w[0] > 0:
         raise ModelError(f"inertia tensor is not positive definite (principal moments {', '.join(f'{x:.6g}' for x in w)})",
                          source=source, element=element)
@@ -465,7 +466,7 @@ def normalized_axis(axis: Sequence[Scalar], *, source: str | None = None, elemen
     """The unit vector along ``axis`` (numeric axes are normalized, symbolic ones kept)."""
     if any(_is_symbolic(a) for a in axis):
         return tuple(axis)
-    n = math.sqrt(math.fsum(float(a) ** 2 for a in axis))
+    n = math.hypot(*(float(a) for a in axis))  # no overflow or underflow of the squares
     if n == 0 or not math.isfinite(n):
         raise ModelError(f"axis {tuple(axis)} has no direction", source=source, element=element)
     if abs(n - 1.0) < 1e-15:

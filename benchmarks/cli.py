@@ -1,0 +1,269 @@
+"""The ``eombench`` command line.
+
+One :mod:`typer` app, ``app``, holds every verb.  This module defines the app,
+the shared error handling and the first verbs (``robots``, ``references``).  A
+later verb lives in its own module, which does ``from eombench.benchmarks.cli
+import app`` and decorates its command with ``@app.command(...)``; listing that
+module in :data:`VERB_MODULES` registers it whenever the CLI is imported.
+
+Streams and exit codes, for every verb:
+
+* results go to stdout -- a human table, or with ``--json`` JSON and nothing else;
+* errors go to stderr;
+* exit 0: success; 1: the check that was asked for failed (e.g. engines disagree);
+  2: bad input or usage.  Bad input (:class:`~eombench.robots.model.ModelError`,
+  a missing file, an invalid option value, see :data:`INPUT_ERRORS`) is reported
+  as one line ``eombench: error: <message>``, never as a traceback.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+import json
+import math
+import sys
+from typing import Annotated, Sequence
+
+import click
+import typer
+import typer.core
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from eombench.robots.model import ModelError
+
+VERB_MODULES: tuple[str, ...] = ()
+"""Modules that add verbs to :data:`app` when imported (e.g. ``"eombench.benchmarks.cli_methods"``)."""
+
+
+class CommandLineError(Exception):
+    """An option value or argument the user must change (reported as one line, exit 2)."""
+
+
+INPUT_ERRORS: tuple[type[Exception], ...] = (ModelError, CommandLineError, FileNotFoundError, IsADirectoryError,
+                                             NotADirectoryError, PermissionError)
+"""Errors that mean "the input is wrong", not "eombench is wrong"."""
+
+
+def _one_line(error: Exception) -> str:
+    """The message of an input error, on one line."""
+    if isinstance(error, OSError) and error.filename is not None:
+        message = f"{error.filename}: {error.strerror or error}"
+    else:
+        message = str(error) or type(error).__name__
+    return " ".join(line.strip() for line in message.splitlines() if line.strip())
+
+
+class _Verbs(typer.core.TyperGroup):
+    """The app's command group: turns input errors raised by any verb into one line on stderr and exit 2."""
+
+    def invoke(self, ctx: click.Context):
+        try:
+            return super().invoke(ctx)
+        except INPUT_ERRORS as error:
+            click.echo(f"eombench: error: {_one_line(error)}", err=True)
+            raise typer.Exit(2) from None
+
+
+app = typer.Typer(
+    name="eombench",
+    cls=_Verbs,
+    help="Benchmark the automatic formation of robot equations of motion. Every method ends in the form "
+         "(10.9): M(q) q'' + C(q, q') q' + g(q) = tau; eombench forms it, checks it against numeric "
+         "reference engines and times it.",
+    epilog="Exit codes: 0 success, 1 a requested check failed, 2 bad input or usage.",
+    no_args_is_help=True,
+    rich_markup_mode=None,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+)
+
+
+def _version_callback(show: bool) -> None:
+    if show:
+        typer.echo(f"eombench {importlib.metadata.version('eombench')}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _application(
+    version: Annotated[bool, typer.Option("--version", callback=_version_callback, is_eager=True, metavar="",
+                                          help="Print the version of eombench and exit.")] = False,
+) -> None:
+    """Benchmark the automatic formation of robot equations of motion."""
+
+
+# ---------------------------------------------------------------------------
+# Output helpers shared by the verbs
+# ---------------------------------------------------------------------------
+
+def stdout_console() -> Console:
+    """Rich console for human-readable results on stdout."""
+    return Console(highlight=False)
+
+
+def print_json(data) -> None:
+    """``data`` as JSON on stdout; non-finite floats (not valid JSON) become ``null``."""
+    def finite(value):
+        if isinstance(value, float) and not math.isfinite(value):
+            return None
+        if isinstance(value, dict):
+            return {key: finite(item) for key, item in value.items()}
+        if isinstance(value, (list, tuple)):
+            return [finite(item) for item in value]
+        return value
+
+    typer.echo(json.dumps(finite(data), indent=2, allow_nan=False))
+
+
+def load_robot(spec: str):
+    """The robot named by a catalogue name, ``chain:N[:seed]`` or a model file path."""
+    from eombench.robots.catalogue import get_robot
+
+    return get_robot(spec)
+
+
+# ---------------------------------------------------------------------------
+# eombench robots
+# ---------------------------------------------------------------------------
+
+JsonOption = Annotated[bool, typer.Option("--json", metavar="",
+                                          help="Print the result as JSON on stdout, and nothing else.")]
+
+
+@app.command("robots")
+def robots_command(json_output: JsonOption = False) -> None:
+    """List the robots of the catalogue.
+
+    Shows, for every robot, its name, degrees of freedom, joint types (R revolute, P prismatic) and source.
+    """
+    from eombench.robots.catalogue import list_robots
+
+    robots = list_robots()
+    if json_output:
+        print_json(robots)
+        return
+    table = Table(title="Robot catalogue", title_justify="left", caption_justify="left",
+                  caption="* parametric: symbolic masses and lengths, with default values for the engines")
+    table.add_column("name", style="bold", no_wrap=True)
+    table.add_column("DoF", justify="right", no_wrap=True)
+    table.add_column("joints", no_wrap=True)
+    table.add_column("source", overflow="fold")
+    for robot in robots:
+        name = robot["name"] + (" *" if robot.get("parametric") else "")
+        cells = (name, robot.get("dof", "-"), robot.get("joint_types", ""), robot.get("source", ""))
+        table.add_row(*(escape(str(cell)) for cell in cells))
+    stdout_console().print(table)
+
+
+# ---------------------------------------------------------------------------
+# eombench references
+# ---------------------------------------------------------------------------
+
+RobotArgument = Annotated[str, typer.Argument(
+    metavar="ROBOT", show_default=False,
+    help="A catalogue name (see 'eombench robots'), chain:N or chain:N:SEED for a random N-link chain, "
+         "or the path of a .urdf, .yaml or .toml model file.")]
+
+
+@app.command("references")
+def references_command(
+    robot: RobotArgument,
+    states: Annotated[int, typer.Option("--states", metavar="N",
+                                        help="Number of seeded random states (q, q') to compare at.")] = 20,
+    seed: Annotated[int, typer.Option("--seed", metavar="S", help="Seed of the random states.")] = 0,
+    tol: Annotated[float, typer.Option("--tol", metavar="TOL",
+                                       help="Largest relative difference (infinity norm, relative to the larger "
+                                            "of the two results) two engines may have and still agree.")] = 1e-9,
+    json_output: JsonOption = False,
+) -> None:
+    """Check that the reference engines agree on a robot.
+
+    Evaluates Pinocchio, MuJoCo and PyBullet on ROBOT at N seeded random states and reports, for each pair of
+    engines, the largest relative difference in the mass matrix M, the velocity term C q' and the gravity term g.
+    Exits with 1 (naming the pair and the term) if a pair differs by more than TOL.
+    """
+    if states < 1:
+        raise CommandLineError(f"--states must be at least 1, got {states}")
+    if not (math.isfinite(tol) and tol >= 0):
+        raise CommandLineError(f"--tol must be a finite non-negative number, got {tol}")
+    model = load_robot(robot)  # before the engine libraries are imported: a bad ROBOT fails fast
+    from .engines import EngineUnavailable
+    from .references import cross_check, disagreements
+
+    try:
+        report = cross_check(model, states=states, seed=seed, tol=tol)
+    except EngineUnavailable as error:
+        raise CommandLineError(str(error)) from error
+    problems = disagreements(report)
+    if json_output:
+        print_json(report)
+        for problem in problems:
+            click.echo(f"eombench: {problem}", err=True)
+    else:
+        _print_references(report, problems)
+    if problems:
+        raise typer.Exit(1)
+
+
+def _print_references(report: dict, problems: list[str]) -> None:
+    from .references import QUANTITIES
+
+    tol = report["tol"]
+    console = stdout_console()
+    table = Table(title=f"Reference engines on {escape(report['robot'])} ({report['dof']} DoF)",
+                  caption=f"largest relative difference over {report['states']} random states (seed {report['seed']})",
+                  title_justify="left", caption_justify="left")
+    table.add_column("engines")
+    for label in QUANTITIES.values():
+        table.add_column(label, justify="right")
+    table.add_column("verdict")
+    for pair in report["pairs"]:
+        cells = []
+        for quantity in QUANTITIES:
+            value = pair[f"max_rel_{quantity}"]
+            cells.append(f"{value:.1e}" if value <= tol else f"[red]{value:.1e}[/red]")
+        verdict = "[green]agree[/green]" if pair["ok"] else "[red]DISAGREE[/red]"
+        table.add_row(f"{pair['a']} / {pair['b']}", *cells, verdict)
+    console.print(table)
+    console.print("versions: " + ", ".join(f"{engine['name']} {engine['version']}" for engine in report["engines"]))
+    if problems:
+        for problem in problems:
+            console.print(f"[red]{escape(problem)}[/red]")
+    else:
+        console.print(f"all engine pairs agree within tol {tol:g}")
+
+
+# ---------------------------------------------------------------------------
+# Entry point
+# ---------------------------------------------------------------------------
+
+for _module in VERB_MODULES:
+    importlib.import_module(_module)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line with ``argv`` (default: ``sys.argv[1:]``); return the exit status.
+
+    The console script ``eombench`` calls this.  Input errors are turned into
+    one line and exit 2 by the app's command group (:class:`_Verbs`), so that
+    ``main``, the console script and ``CliRunner(app)`` all behave the same;
+    usage errors are click's (exit 2); anything else is a bug and keeps its traceback.
+    """
+    try:
+        app(args=None if argv is None else list(argv), prog_name="eombench")
+    except SystemExit as exit_:
+        code = exit_.code
+        if code is None:
+            return 0
+        if isinstance(code, int):
+            return code
+        click.echo(code, err=True)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

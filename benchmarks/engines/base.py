@@ -1,0 +1,175 @@
+"""The contract of a reference engine: ``M(q)``, ``C(q, q̇) q̇`` and ``g(q)`` of form (10.9).
+
+In robotics notation the handout's form (10.9) reads
+
+.. math::
+
+    M(q)\\,\\ddot q + C(q, \\dot q)\\,\\dot q + g(q) = \\tau ,
+
+with ``M = [a_αγ]`` (10.8), ``(C q̇)_γ = Σ_αβ Γ_αβ,γ q̇^α q̇^β`` (10.6) and
+``g = −Q|_{τ=0}`` (10.10).  A reference engine is a numeric rigid-body library
+(Pinocchio, MuJoCo, PyBullet) that returns these three quantities at a state;
+the methods of :mod:`eombench.methods` are checked against them.
+
+Every engine reads the robot only through the meshless exporters
+(:func:`~eombench.robots.export.to_urdf`, :func:`~eombench.robots.export.to_mjcf`),
+so that all engines and all methods start from the same numbers.  Engines
+number their coordinates in their own traversal order; this base class maps
+them to the robot's joint order (``q[k]`` belongs to ``robot.joints[k]``), so
+callers never see the engine's order.
+"""
+
+from __future__ import annotations
+
+import abc
+import importlib.metadata
+from dataclasses import dataclass
+from typing import ClassVar, Sequence
+
+import numpy as np
+
+from eombench.robots.model import Robot, validate
+
+
+@dataclass(frozen=True, eq=False)
+class EngineResult:
+    """The terms of (10.9) at one state ``(q, q̇)``, in the robot's joint order.
+
+    Attributes
+    ----------
+    M : ndarray, shape (n, n)
+        Mass matrix (metric tensor ``a_αγ``), full and symmetric.
+    h : ndarray, shape (n,)
+        Velocity term ``C(q, q̇) q̇`` (Coriolis and centrifugal forces; gravity excluded).
+    g : ndarray, shape (n,)
+        Gravity term ``g(q) = −Q(q)`` for gravity alone.
+    C : ndarray, shape (n, n), or None
+        A Coriolis matrix built from Christoffel symbols (so that ``Ṁ − 2C`` is
+        skew-symmetric), where the engine provides one.
+    """
+
+    M: np.ndarray
+    h: np.ndarray
+    g: np.ndarray
+    C: np.ndarray | None = None
+
+
+class ReferenceEngine(abc.ABC):
+    """A numeric rigid-body library that evaluates the terms of (10.9).
+
+    Parameters
+    ----------
+    robot : Robot
+        The robot; a parametric robot is evaluated at its default parameter
+        values (:meth:`Robot.numeric`).  Gravity is ``robot.gravity``.
+
+    Notes
+    -----
+    Subclasses implement :meth:`_load` (build the engine's model and return the
+    engine's coordinate index of each robot joint) and the ``_…`` evaluators,
+    which take and return arrays in the engine's order.  Sizes are checked and
+    orders mapped here, once for all engines.  An engine may hold native
+    resources: use it as a context manager or call :meth:`close`.
+    """
+
+    name: ClassVar[str]
+    """Registry name: ``'pinocchio'``, ``'mujoco'`` or ``'pybullet'``."""
+
+    distribution: ClassVar[str]
+    """The Python distribution that provides the engine (for its version)."""
+
+    def __init__(self, robot: Robot):
+        if robot.is_parametric:
+            robot = robot.numeric()
+        self.robot: Robot = validate(robot)
+        self.dof: int = robot.dof
+        index = np.asarray(self._load(self.robot), dtype=int)
+        if sorted(index.tolist()) != list(range(self.dof)):
+            raise RuntimeError(f"{self.name}: coordinate indices {index.tolist()} of robot '{robot.name}' are not "
+                               f"a permutation of 0..{self.dof - 1}")
+        self._engine_index = index
+
+    # -- what subclasses provide ---------------------------------------------
+    @abc.abstractmethod
+    def _load(self, robot: Robot) -> Sequence[int]:
+        """Build the engine's model of ``robot``; return, for each robot joint
+        ``k``, the index of its coordinate in the engine."""
+
+    @abc.abstractmethod
+    def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Full symmetric ``M(q)``, engine order."""
+
+    @abc.abstractmethod
+    def _velocity_term(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """``C(q, q̇) q̇`` without gravity, engine order."""
+
+    @abc.abstractmethod
+    def _gravity_term(self, q: np.ndarray) -> np.ndarray:
+        """``g(q)``, engine order."""
+
+    def _coriolis_matrix(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray | None:
+        """A Christoffel-consistent ``C(q, q̇)``, engine order; ``None`` if the engine has none."""
+        return None
+
+    # -- the interface -------------------------------------------------------
+    @classmethod
+    def version(cls) -> str:
+        """Version of the installed library, e.g. ``'4.1.0'`` (``'unknown'`` if not recorded)."""
+        try:
+            return importlib.metadata.version(cls.distribution)
+        except importlib.metadata.PackageNotFoundError:
+            return "unknown"
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """The mass matrix ``M(q)`` (metric tensor ``a_αγ``, (10.8)), shape ``(n, n)``, symmetric."""
+        return self._to_robot_order(self._mass_matrix(self._to_engine_order(q, "q")))
+
+    def velocity_term(self, q, qd) -> np.ndarray:
+        """``C(q, q̇) q̇``: the velocity-product part of (10.9), gravity excluded, shape ``(n,)``."""
+        return self._to_robot_order(self._velocity_term(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd")))
+
+    def gravity_term(self, q) -> np.ndarray:
+        """``g(q)``: the generalized force of gravity moved to the left side of (10.9), shape ``(n,)``."""
+        return self._to_robot_order(self._gravity_term(self._to_engine_order(q, "q")))
+
+    def coriolis_matrix(self, q, qd) -> np.ndarray | None:
+        """A Coriolis matrix with ``C(q, q̇) q̇`` equal to :meth:`velocity_term` and ``Ṁ − 2C``
+        skew-symmetric, or ``None`` if the engine does not provide one."""
+        C = self._coriolis_matrix(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"))
+        return None if C is None else self._to_robot_order(C)
+
+    def evaluate(self, q, qd) -> EngineResult:
+        """All terms of (10.9) at ``(q, q̇)``."""
+        return EngineResult(M=self.mass_matrix(q), h=self.velocity_term(q, qd), g=self.gravity_term(q),
+                            C=self.coriolis_matrix(q, qd))
+
+    def close(self) -> None:
+        """Release native resources (nothing to release by default)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(robot={self.robot.name!r}, dof={self.dof})"
+
+    # -- sizes and orders ----------------------------------------------------
+    def _to_engine_order(self, values, label: str) -> np.ndarray:
+        """``values`` (robot order) as a float vector in engine order, after checking its size."""
+        vector = np.asarray(values, dtype=float)
+        if vector.shape != (self.dof,):
+            received = f"shape {vector.shape}" if vector.ndim != 1 else f"{vector.shape[0]} entries"
+            raise ValueError(f"{self.name}: {label} must have {self.dof} entries (one per joint of robot "
+                             f"'{self.robot.name}'), received {received}")
+        engine_vector = np.empty(self.dof)
+        engine_vector[self._engine_index] = vector
+        return engine_vector
+
+    def _to_robot_order(self, values: np.ndarray) -> np.ndarray:
+        """An engine-order vector or square matrix, in robot order (a fresh array)."""
+        values = np.asarray(values, dtype=float)
+        if values.ndim == 1:
+            return values[self._engine_index].copy()
+        return values[np.ix_(self._engine_index, self._engine_index)].copy()

@@ -1,0 +1,103 @@
+"""MuJoCo as a reference engine: the joint-space inertia and the bias force of ``mj_forward``.
+
+=====================  ==========================================================
+``M(q)``               ``mj_fullM`` of ``d.qM`` after ``mj_forward``
+``C(q, q̇) q̇``          ``qfrc_bias`` of a copy of the model with zero gravity
+``g(q)``               ``qfrc_bias`` at ``q̇ = 0``
+=====================  ==========================================================
+
+MuJoCo's ``qfrc_bias`` is ``C(q, q̇) q̇ + g(q)``; splitting it with a gravity-free
+model avoids subtracting two large numbers.  The model comes from
+:func:`~eombench.robots.export.to_mjcf`: no geoms (so no contacts), no armature,
+damping, friction loss or limits, so MuJoCo adds nothing to (10.9); this is
+checked when the model is loaded.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from eombench.robots.export import to_mjcf
+from eombench.robots.model import ModelError, Robot
+
+from .base import ReferenceEngine
+
+
+def _dense_mass_matrix(model: "mujoco.MjModel", data: "mujoco.MjData") -> np.ndarray:
+    """``M`` as a dense ``(nv, nv)`` array from the sparse ``data.qM``.
+
+    ``mj_fullM`` changed its signature: MuJoCo 3.3 and later (including 4.x)
+    take ``(m, d, dst)``; older releases take ``(m, dst, M)``.
+    """
+    dense = np.zeros((model.nv, model.nv))
+    try:
+        mujoco.mj_fullM(model, data, dense)
+    except TypeError:
+        mujoco.mj_fullM(model, dense, data.qM)
+    return dense
+
+
+class MujocoEngine(ReferenceEngine):
+    """MuJoCo on the MJCF export of the robot (nested bodies, explicit full inertias)."""
+
+    name = "mujoco"
+    distribution = "mujoco"
+
+    def _load(self, robot: Robot) -> list[int]:
+        mjcf = to_mjcf(robot)
+        self.model = mujoco.MjModel.from_xml_string(mjcf)
+        self.model.opt.gravity[:] = np.asarray(robot.gravity, dtype=float)
+        self.model_without_gravity = mujoco.MjModel.from_xml_string(mjcf)
+        self.model_without_gravity.opt.gravity[:] = 0.0
+        self.data = mujoco.MjData(self.model)
+        self.data_without_gravity = mujoco.MjData(self.model_without_gravity)
+        self._check_nothing_added(robot)
+        index = []
+        for joint in robot.joints:
+            try:
+                mj_joint = self.model.joint(joint.name)
+            except KeyError:
+                raise ModelError("MuJoCo's model has no joint of this name", source=robot.name,
+                                 element=f"joint '{joint.name}'") from None
+            index.append(int(mj_joint.dofadr[0]))
+            if int(mj_joint.qposadr[0]) != index[-1]:
+                raise ModelError("MuJoCo placed the joint's position and velocity at different addresses",
+                                 source=robot.name, element=f"joint '{joint.name}'")
+        return index
+
+    def _check_nothing_added(self, robot: Robot) -> None:
+        """MuJoCo must evaluate exactly (10.9): one coordinate per joint, no extra forces or inertia."""
+        m = self.model
+        problems = []
+        if not m.nq == m.nv == robot.dof:
+            problems.append(f"nq = {m.nq}, nv = {m.nv} instead of {robot.dof}")
+        if m.ngeom:
+            problems.append(f"{m.ngeom} geoms (contacts)")
+        for label, values in (("armature", m.dof_armature), ("damping", m.dof_damping),
+                              ("friction loss", m.dof_frictionloss)):
+            if np.any(values != 0):
+                problems.append(f"nonzero {label}")
+        if np.any(m.jnt_limited):
+            problems.append("joint limits")
+        if np.any(getattr(m, "body_gravcomp", 0) != 0):
+            problems.append("gravity compensation")
+        if problems:
+            raise ModelError(f"MuJoCo's model would change the equations of motion: {', '.join(problems)}",
+                             source=robot.name)
+
+    def _forward(self, model, data, q, qd):
+        data.qpos[:] = q
+        data.qvel[:] = qd
+        mujoco.mj_forward(model, data)
+        return data
+
+    def _mass_matrix(self, q):
+        data = self._forward(self.model, self.data, q, np.zeros(self.dof))
+        return _dense_mass_matrix(self.model, data)
+
+    def _velocity_term(self, q, qd):
+        return self._forward(self.model_without_gravity, self.data_without_gravity, q, qd).qfrc_bias.copy()
+
+    def _gravity_term(self, q):
+        return self._forward(self.model, self.data, q, np.zeros(self.dof)).qfrc_bias.copy()

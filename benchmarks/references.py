@@ -1,0 +1,106 @@
+"""Cross-check of the reference engines: do Pinocchio, MuJoCo and PyBullet agree on a robot?
+
+Before an engine can judge a method, the engines must agree with each other.
+:func:`cross_check` evaluates every engine at the same seeded random states
+(:func:`~eombench.benchmarks.states.random_states`) and reports, for every pair
+of engines and each term of (10.9) -- ``M``, ``h = C q̇`` and ``g`` -- the largest
+:func:`~eombench.benchmarks.compare.relative_difference` over the states.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import numbers
+from typing import Sequence
+
+from eombench.robots.model import Robot
+
+from .compare import relative_difference
+from .engines import EngineResult, get_engine
+from .states import State, random_states
+
+DEFAULT_ENGINES = ("pinocchio", "mujoco", "pybullet")
+
+QUANTITIES = {"M": "M", "h": "C qd", "g": "g"}
+"""The compared terms of (10.9): attribute of :class:`EngineResult` -> name shown to people."""
+
+
+def evaluate_engines(robot: Robot, states: Sequence[State], engines: Sequence[str] = DEFAULT_ENGINES,
+                     ) -> dict[str, list[EngineResult]]:
+    """Each engine's :class:`EngineResult` at each state ``(q, q̇, ·)``, by engine name."""
+    results = {}
+    for name in engines:
+        with get_engine(name)(robot) as engine:
+            results[name] = [engine.evaluate(q, qd) for q, qd, _ in states]
+    return results
+
+
+def cross_check(robot: Robot, states: int = 20, seed: int = 0, tol: float = 1e-9,
+                engines: Sequence[str] = DEFAULT_ENGINES) -> dict:
+    """Compare the reference engines pairwise on ``robot`` at seeded random states.
+
+    Parameters
+    ----------
+    robot : Robot
+        A parametric robot is evaluated at its default parameters.
+    states : int
+        Number of random states (at least 1).
+    seed : int
+        Seed of the states.
+    tol : float
+        A pair agrees if all three largest relative differences are ``<= tol``.
+    engines : sequence of str
+        At least two distinct engine names.
+
+    Returns
+    -------
+    dict
+        JSON-ready: ``robot``, ``dof``, ``states``, ``seed``, ``tol``,
+        ``engines`` (list of ``{"name", "version"}``), ``pairs`` (list of
+        ``{"a", "b", "max_rel_M", "max_rel_h", "max_rel_g", "ok"}``) and ``ok``
+        (all pairs agree).
+    """
+    if isinstance(states, bool) or not isinstance(states, numbers.Integral) or states < 1:
+        raise ValueError(f"the number of states must be a positive integer, got {states!r}")
+    if not (math.isfinite(tol) and tol >= 0):
+        raise ValueError(f"the tolerance must be a finite non-negative number, got {tol!r}")
+    engines = tuple(engines)
+    if len(engines) < 2 or len(set(engines)) != len(engines):
+        raise ValueError(f"a cross-check needs at least two distinct engines, got {list(engines)}")
+    if robot.is_parametric:
+        robot = robot.numeric()
+
+    results = evaluate_engines(robot, random_states(robot, states, seed), engines)
+    pairs = []
+    for a, b in itertools.combinations(engines, 2):
+        pair = {"a": a, "b": b}
+        for quantity in QUANTITIES:
+            pair[f"max_rel_{quantity}"] = max(
+                relative_difference(getattr(result_a, quantity), getattr(result_b, quantity))
+                for result_a, result_b in zip(results[a], results[b]))
+        pair["ok"] = all(pair[f"max_rel_{quantity}"] <= tol for quantity in QUANTITIES)
+        pairs.append(pair)
+    return {
+        "robot": robot.name,
+        "dof": robot.dof,
+        "states": states,
+        "seed": seed,
+        "tol": tol,
+        "engines": [{"name": name, "version": get_engine(name).version()} for name in engines],
+        "pairs": pairs,
+        "ok": all(pair["ok"] for pair in pairs),
+    }
+
+
+def disagreements(report: dict) -> list[str]:
+    """One sentence per engine pair and term of a :func:`cross_check` report that exceeds its tolerance."""
+    tol = report["tol"]
+    found = []
+    for pair in report["pairs"]:
+        for quantity, label in QUANTITIES.items():
+            value = pair[f"max_rel_{quantity}"]
+            if not value <= tol:
+                found.append(f"{pair['a']} and {pair['b']} disagree on {label}: largest relative difference "
+                             f"{value:.3g} > tol {tol:g}")
+    return found

@@ -1,0 +1,231 @@
+"""The robots eombench knows by name, and the one way to get any robot: :func:`get_robot`.
+
+A *spec* is one of
+
+* a catalogue name (:func:`list_robots` lists them with their size and source);
+* ``chain:N`` or ``chain:N:SEED``, a seeded random spatial chain of ``N`` joints
+  (:func:`~eombench.robots.chains.random_chain`, seed 0 by default);
+* a path to a ``.urdf`` file, or to a ``.yaml``, ``.yml`` or ``.toml``
+  Denavit–Hartenberg table (:func:`~eombench.robots.dh.load_dh_file`).
+
+Robots are immutable, so each is built once per process and then shared.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib.metadata
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from .chains import MAX_CHAIN_DOF, random_chain
+from .model import ModelError, Robot, validate
+
+DATA = Path(__file__).resolve().parent / "data"
+ROBOT_FILE_SUFFIXES = (".urdf", ".yaml", ".yml", ".toml")
+CHAIN_PREFIX = "chain:"
+
+
+# ---------------------------------------------------------------------------
+# Where the third-party robot files live
+# ---------------------------------------------------------------------------
+
+
+@functools.lru_cache(maxsize=None)
+def example_robot_data(relative: str) -> Path:
+    """Path of ``robots/<relative>`` in the example-robot-data package."""
+    wanted = f"example-robot-data/robots/{relative}"
+    try:
+        files = importlib.metadata.files("example-robot-data") or []
+    except importlib.metadata.PackageNotFoundError:
+        raise ModelError("the example-robot-data package is not installed; pip install example-robot-data",
+                         source=relative) from None
+    for file in files:
+        if str(file).replace(os.sep, "/").endswith(wanted):
+            return Path(file.locate())
+    raise ModelError("example-robot-data has no such file (is the installed version too old?)", source=relative)
+
+
+def pybullet_data_file(relative: str) -> Path:
+    """Path of ``<relative>`` in the pybullet_data package."""
+    try:
+        import pybullet_data
+    except ImportError:
+        raise ModelError("the pybullet package is not installed; pip install pybullet", source=relative) from None
+    path = Path(pybullet_data.getDataPath()) / relative
+    if not path.is_file():
+        raise ModelError("pybullet_data has no such file", source=str(path))
+    return path
+
+
+def _urdf(path: Callable[[], Path], *, name: str, fixed: tuple[str, ...] = ()) -> Callable[[], Robot]:
+    def build() -> Robot:
+        from .urdf import load_urdf
+
+        return load_urdf(path(), name=name, fixed=fixed)
+
+    return build
+
+
+def _dh_file(filename: str, *, name: str) -> Callable[[], Robot]:
+    def build() -> Robot:
+        from .dh import load_dh_file
+
+        return load_dh_file(DATA / filename, name=name)
+
+    return build
+
+
+# ---------------------------------------------------------------------------
+# The catalogue
+# ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CatalogueEntry:
+    """A named robot: what :func:`list_robots` advertises and how to build it."""
+
+    name: str
+    dof: int
+    joint_types: str
+    source: str
+    build: Callable[[], Robot]
+    parametric: bool = False
+
+    def describe(self) -> dict:
+        return {"name": self.name, "dof": self.dof, "joint_types": self.joint_types, "source": self.source,
+                "parametric": self.parametric}
+
+
+CATALOGUE: tuple[CatalogueEntry, ...] = (
+    CatalogueEntry(
+        "planar_2r", 2, "RR",
+        "planar elbow arm, parametric in m1 m2 l1 l2 lc1 lc2 I1 I2 g (Spong, Hutchinson & Vidyasagar 2006); "
+        "robots/data/planar_2r.yaml",
+        _dh_file("planar_2r.yaml", name="planar_2r"), parametric=True),
+    CatalogueEntry(
+        "double_pendulum", 2, "RR",
+        "example-robot-data: double_pendulum_description/urdf/double_pendulum.urdf",
+        _urdf(lambda: example_robot_data("double_pendulum_description/urdf/double_pendulum.urdf"),
+              name="double_pendulum")),
+    CatalogueEntry(
+        "scara", 4, "RRPR",
+        "Adept Cobra 600 kinematics (Corke, Robotics Toolbox), illustrative inertias; robots/data/scara_dh.yaml",
+        _dh_file("scara_dh.yaml", name="scara")),
+    CatalogueEntry(
+        "stanford", 6, "RRPRRR",
+        "Stanford arm, Paul (1981) tables 6.5-6.6 via Corke's Robotics Toolbox (stanford.m); "
+        "robots/data/stanford_dh.yaml",
+        _dh_file("stanford_dh.yaml", name="stanford")),
+    CatalogueEntry(
+        "puma560", 6, "RRRRRR",
+        "PUMA 560, Armstrong, Khatib & Burdick (1986) via Corke's Robotics Toolbox (Puma560); "
+        "robots/data/puma560.urdf (DH table: puma560_dh.yaml)",
+        _urdf(lambda: DATA / "puma560.urdf", name="puma560")),
+    CatalogueEntry(
+        "ur5", 6, "RRRRRR",
+        "example-robot-data: ur_description/urdf/ur5_robot.urdf",
+        _urdf(lambda: example_robot_data("ur_description/urdf/ur5_robot.urdf"), name="ur5")),
+    CatalogueEntry(
+        "panda", 7, "RRRRRRR",
+        "example-robot-data: panda_description/urdf/panda.urdf, fingers fixed",
+        _urdf(lambda: example_robot_data("panda_description/urdf/panda.urdf"), name="panda",
+              fixed=("panda_finger_joint1", "panda_finger_joint2"))),
+    CatalogueEntry(
+        "iiwa", 7, "RRRRRRR",
+        "pybullet_data: kuka_iiwa/model.urdf (KUKA LBR iiwa)",
+        _urdf(lambda: pybullet_data_file("kuka_iiwa/model.urdf"), name="iiwa")),
+)
+_BY_NAME = {entry.name: entry for entry in CATALOGUE}
+
+CHAIN_FAMILY = {
+    "name": "chain:N",
+    "dof": "N",
+    "joint_types": "random, 1 in 4 P",
+    "source": f"seeded random spatial chain, chain:N or chain:N:SEED (1 <= N <= {MAX_CHAIN_DOF}, seed 0 by default)",
+    "parametric": False,
+}
+
+
+def list_robots() -> list[dict]:
+    """The catalogue: one row per named robot, then one for the ``chain:N`` family.
+
+    Each row has ``name``, ``dof``, ``joint_types`` (``"RRPRRR"``), ``source``
+    (citation and file) and ``parametric``.  Nothing is built.
+    """
+    return [entry.describe() for entry in CATALOGUE] + [dict(CHAIN_FAMILY)]
+
+
+def robot_names() -> list[str]:
+    """The catalogue names, in catalogue order."""
+    return [entry.name for entry in CATALOGUE]
+
+
+def get_robot(spec: str) -> Robot:
+    """The robot named by ``spec`` (see the module docstring), built once per process.
+
+    Raises
+    ------
+    ModelError
+        For an unknown name (listing the known ones), a malformed ``chain:``
+        spec, a missing or unsupported file, or a model that is not valid.
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ModelError(_unknown_message(spec))
+    spec = spec.strip()
+    if spec in _BY_NAME:
+        return _catalogue_robot(spec)
+    if spec.startswith(CHAIN_PREFIX):
+        return random_chain(*_parse_chain(spec))
+    if spec.lower().endswith(ROBOT_FILE_SUFFIXES) or os.path.sep in spec or "/" in spec:
+        path = Path(spec).expanduser()
+        if not path.is_file():
+            raise ModelError("no such robot file", source=spec)
+        if path.suffix.lower() not in ROBOT_FILE_SUFFIXES:
+            raise ModelError(f"unsupported robot file type '{path.suffix}'; give a .urdf, .yaml, .yml or .toml file",
+                             source=spec)
+        resolved = path.resolve()
+        stat = resolved.stat()
+        return _file_robot(str(resolved), stat.st_mtime_ns, stat.st_size)
+    raise ModelError(_unknown_message(spec))
+
+
+def _unknown_message(spec) -> str:
+    return (f"unknown robot {spec!r}; known: {', '.join(robot_names())}, chain:N, chain:N:SEED; "
+            "or give a path to a .urdf, .yaml or .toml file")
+
+
+def _parse_chain(spec: str) -> tuple[int, int]:
+    parts = spec[len(CHAIN_PREFIX):].split(":")
+    usage = f"write chain:N or chain:N:SEED with an integer 1 <= N <= {MAX_CHAIN_DOF} and an integer SEED >= 0"
+    if len(parts) > 2:
+        raise ModelError(f"too many fields; {usage}", source=spec)
+    try:
+        dof = int(parts[0])
+        seed = int(parts[1]) if len(parts) == 2 else 0
+    except ValueError:
+        raise ModelError(f"not an integer; {usage}", source=spec) from None
+    if not 1 <= dof <= MAX_CHAIN_DOF:
+        raise ModelError(f"N = {dof} is out of range; {usage}", source=spec)
+    if seed < 0:
+        raise ModelError(f"SEED = {seed} is negative; {usage}", source=spec)
+    return dof, seed
+
+
+@functools.lru_cache(maxsize=None)
+def _catalogue_robot(name: str) -> Robot:
+    return validate(_BY_NAME[name].build())
+
+
+@functools.lru_cache(maxsize=32)
+def _file_robot(path: str, mtime_ns: int, size: int) -> Robot:
+    """Keyed by modification time and size too, so an edited file is read again."""
+    if path.lower().endswith(".urdf"):
+        from .urdf import load_urdf
+
+        return validate(load_urdf(path))
+    from .dh import load_dh_file
+
+    return load_dh_file(path)

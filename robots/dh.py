@@ -1,0 +1,474 @@
+"""Read a Denavit–Hartenberg table into a :class:`~eombench.robots.model.Robot`.
+
+Two conventions are read, each with one row per joint ``i = 1 .. n``:
+
+* ``standard`` (Denavit & Hartenberg 1955; Spong, Hutchinson & Vidyasagar;
+  Corke's ``DHRobot``): link frame ``i`` sits at the *distal* end of link ``i``,
+
+  .. math:: A_i = R_z(\\theta_i)\\, T_z(d_i)\\, T_x(a_i)\\, R_x(\\alpha_i);
+
+* ``modified`` (Craig 1986; Khalil & Kleinfinger 1986; Corke's ``RevoluteMDH``):
+  link frame ``i`` sits *on joint* ``i``, and row ``i`` carries the twist and
+  length ``alpha_{i-1}``, ``a_{i-1}`` of the link before it,
+
+  .. math:: A_i = R_x(\\alpha_{i-1})\\, T_x(a_{i-1})\\, R_z(\\theta_i)\\, T_z(d_i).
+
+The joint coordinate is added to ``theta`` (revolute) or ``d`` (prismatic), so
+those columns hold the offset of the zero position.  Each row also carries the
+link's ``mass``, centre of mass ``com`` and inertia about the centre of mass,
+both written in the DH link frame ``i`` *of the convention used*.
+
+Mapping to the model (URDF semantics: fixed placement, then motion about or
+along the joint frame's ``z`` axis).  A joint's motion ``R_z(q)`` or ``T_z(q)``
+commutes with ``R_z(theta) T_z(d)``, so
+
+* standard: ``A_i = M_i(q_i) F_i`` with the fixed part
+  ``F_i = R_z(theta_i) T_z(d_i) T_x(a_i) R_x(alpha_i)`` coming *after* the
+  motion.  ``F_i`` becomes the origin of joint ``i + 1`` (``F_n``, the tool
+  placement, moves no mass and is dropped), and the link frame of the model is
+  DH frame ``i`` times ``F_i^{-1}``: the centre of mass and inertia are carried
+  over as ``c = R_f c_DH + p_f`` and ``J = R_f J_DH R_f^T``;
+* modified: ``A_i = F_i M_i(q_i)`` with ``F_i = R_x(alpha_{i-1}) T_x(a_{i-1})
+  R_z(theta_i) T_z(d_i)`` as the origin of joint ``i``; the link frame is DH
+  frame ``i`` itself.
+
+Values may be numbers, sympy expressions or strings that sympy parses
+(``"pi/2"``, ``"l1 - lc1"``).  Exact input stays exact (``cos(pi/2)`` is ``0``,
+not ``6e-17``), floats stay floats, and symbols declared in ``parameters`` make
+a parametric robot.
+
+References
+----------
+.. [1] J. Denavit, R. S. Hartenberg, "A kinematic notation for lower-pair
+   mechanisms based on matrices", ASME J. Appl. Mech. 22 (1955) 215–221.
+.. [2] J. J. Craig, *Introduction to Robotics: Mechanics and Control*,
+   Addison-Wesley 1986, ch. 3 (modified convention).
+.. [3] P. Corke, *Robotics, Vision and Control*, Springer, 2nd ed. 2017,
+   §7.1 and Appendix on the modified convention.
+"""
+
+from __future__ import annotations
+
+import io
+import keyword
+import math
+import numbers
+import tokenize
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import sympy as sp
+
+from .model import (IDENTITY3, PRISMATIC, REVOLUTE, STANDARD_GRAVITY, ZERO3, Joint, Link, Mat3, ModelError,
+                    Robot, Scalar, Vec3, _add, _matmul, _matvec, _transpose, check_inertial, validate)
+
+CONVENTIONS = ("standard", "modified")
+REQUIRED_COLUMNS = ("type", "a", "alpha", "d", "theta", "mass", "com", "inertia")
+OPTIONAL_COLUMNS = ("name", "lower", "upper")
+FILE_KEYS = ("name", "convention", "gravity", "parameters", "joints", "reference", "notes")
+JOINT_TYPE_NAMES = {"revolute": REVOLUTE, "r": REVOLUTE, "prismatic": PRISMATIC, "p": PRISMATIC}
+
+# Names an expression may use besides the declared parameters.
+_FUNCTIONS = {"pi": sp.pi, "sqrt": sp.sqrt, "sin": sp.sin, "cos": sp.cos, "tan": sp.tan, "exp": sp.exp}
+_OPERATORS = {"+", "-", "*", "/", "**", "^", "(", ")", ","}
+
+
+@dataclass(frozen=True)
+class _Row:
+    """One parsed DH row (values as given: DH link frame of the convention)."""
+
+    label: str
+    name: str
+    type: str
+    a: Scalar
+    alpha: Scalar
+    d: Scalar
+    theta: Scalar
+    mass: Scalar
+    com: Vec3
+    inertia: Mat3
+    lower: float | None
+    upper: float | None
+
+
+class _Reader:
+    """Turns table entries into scalars, reporting errors with file and row."""
+
+    def __init__(self, source: str, symbols: Mapping[str, sp.Symbol]):
+        self.source = source
+        self.symbols = dict(symbols)
+
+    def error(self, what: str, element: str | None = None) -> ModelError:
+        return ModelError(what, source=self.source, element=element)
+
+    # -- scalars -------------------------------------------------------------
+    def scalar(self, value: Any, where: str, element: str | None) -> Scalar:
+        """A number or expression: ints and exact strings become exact sympy
+        numbers, floats stay floats, strings are parsed with the declared names."""
+        if isinstance(value, bool):
+            raise self.error(f"{where} is {value!r}, not a number", element)
+        if isinstance(value, numbers.Integral):
+            return sp.Integer(int(value))
+        if isinstance(value, numbers.Rational):  # fractions.Fraction: exact
+            return sp.Rational(int(value.numerator), int(value.denominator))
+        if isinstance(value, numbers.Real):
+            x = float(value)
+            if not math.isfinite(x):
+                raise self.error(f"{where} is {x!r}, not a finite number", element)
+            return x
+        if isinstance(value, sp.Basic):
+            if not isinstance(value, sp.Expr) or value.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
+                raise self.error(f"{where} is {value}, not a finite number or expression", element)
+            return _float_if_inexact(value)
+        if isinstance(value, str):
+            return self.parse(value, where, element)
+        raise self.error(f"{where} is {value!r} ({type(value).__name__}), not a number or expression", element)
+
+    def parse(self, text: str, where: str, element: str | None) -> Scalar:
+        """Parse ``text`` after checking that it holds only numbers, arithmetic
+        and known names (no attribute access, no calls to anything else)."""
+        try:
+            tokens = list(tokenize.generate_tokens(io.StringIO(text).readline))
+        except (tokenize.TokenError, IndentationError, SyntaxError):
+            raise self.error(f"{where} '{text}' is not a number or expression", element) from None
+        for tok in tokens:
+            if tok.type == tokenize.NAME:
+                if tok.string not in _FUNCTIONS and tok.string not in self.symbols:
+                    declared = ", ".join(sorted(self.symbols)) or "none"
+                    raise self.error(f"{where} '{text}' uses unknown name '{tok.string}' (parameters declared: "
+                                     f"{declared}; functions: {', '.join(_FUNCTIONS)})", element)
+            elif tok.type == tokenize.OP:
+                if tok.string not in _OPERATORS:
+                    raise self.error(f"{where} '{text}' is not a number or expression ('{tok.string}' is not "
+                                     "allowed)", element)
+            elif tok.type not in (tokenize.NUMBER, tokenize.NEWLINE, tokenize.NL, tokenize.ENDMARKER):
+                raise self.error(f"{where} '{text}' is not a number or expression", element)
+        if not text.strip():
+            raise self.error(f"{where} is empty, not a number or expression", element)
+        try:
+            value = sp.sympify(text, locals={**_FUNCTIONS, **self.symbols}, convert_xor=True)
+        except (sp.SympifyError, SyntaxError, TypeError, ValueError, ZeroDivisionError):
+            raise self.error(f"{where} '{text}' is not a number or expression", element) from None
+        if not isinstance(value, sp.Expr) or value.has(sp.zoo, sp.oo, -sp.oo, sp.nan):
+            raise self.error(f"{where} '{text}' is not a finite number or expression", element)
+        return _float_if_inexact(value)
+
+    def vector(self, value: Any, where: str, element: str | None) -> Vec3:
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or len(value) != 3:
+            raise self.error(f"{where} must be a list of 3 numbers (x, y, z), not {value!r}", element)
+        return tuple(self.scalar(x, f"{where}[{k}]", element) for k, x in enumerate(value))
+
+    def inertia(self, value: Any, where: str, element: str | None) -> Mat3:
+        """Six numbers ``Ixx Iyy Izz Ixy Ixz Iyz`` or a symmetric 3x3 matrix."""
+        shape_hint = f"{where} must be 6 numbers (Ixx, Iyy, Izz, Ixy, Ixz, Iyz) or a 3x3 matrix, not {value!r}"
+        if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+            raise self.error(shape_hint, element)
+        if len(value) == 6:
+            ixx, iyy, izz, ixy, ixz, iyz = (self.scalar(x, f"{where}[{k}]", element) for k, x in enumerate(value))
+            return ((ixx, ixy, ixz), (ixy, iyy, iyz), (ixz, iyz, izz))
+        if len(value) == 3 and all(isinstance(r, Sequence) and not isinstance(r, (str, bytes)) and len(r) == 3
+                                   for r in value):
+            J = [[self.scalar(x, f"{where}[{i}][{j}]", element) for j, x in enumerate(r)] for i, r in enumerate(value)]
+            scale = max((abs(float(x)) for r in J for x in r if not _has_symbols(x)), default=0.0)
+            for i, j in ((0, 1), (0, 2), (1, 2)):
+                upper, lower = J[i][j], J[j][i]
+                if isinstance(upper, float) or isinstance(lower, float):
+                    # Rounding in a rotated tensor: accept, and keep the mean on both sides.
+                    if _has_symbols(upper) or _has_symbols(lower) or abs(upper - lower) > 1e-12 * scale:
+                        raise self.error(f"{where} is not symmetric: [{i}][{j}] = {upper} but [{j}][{i}] = {lower}",
+                                         element)
+                    J[i][j] = J[j][i] = 0.5 * (float(upper) + float(lower))
+                elif sp.simplify(upper - lower) != 0:
+                    raise self.error(f"{where} is not symmetric: [{i}][{j}] = {upper} but [{j}][{i}] = {lower}",
+                                     element)
+            return tuple(tuple(r) for r in J)
+        raise self.error(shape_hint, element)
+
+    def limit(self, value: Any, where: str, element: str | None) -> float | None:
+        if value is None:
+            return None
+        x = self.scalar(value, where, element)
+        try:
+            return float(x)
+        except TypeError:
+            raise self.error(f"{where} '{x}' must be a number (limits cannot depend on parameters)",
+                             element) from None
+
+    # -- rows ----------------------------------------------------------------
+    def row(self, index: int, raw: Any) -> _Row:
+        label = f"row {index}"
+        if not isinstance(raw, Mapping):
+            raise self.error(f"is {raw!r}, not a table of columns ({', '.join(REQUIRED_COLUMNS)})", label)
+        name = raw.get("name")
+        if name is not None:
+            if not isinstance(name, str) or not name.strip():
+                raise self.error(f"name {name!r} is not a non-empty string", label)
+            label = f"row {index} (joint '{name}')"
+        unknown = [str(k) for k in raw if k not in REQUIRED_COLUMNS and k not in OPTIONAL_COLUMNS]
+        if unknown:
+            raise self.error(f"unknown column(s) {', '.join(repr(k) for k in unknown)}; columns are "
+                             f"{', '.join(REQUIRED_COLUMNS + OPTIONAL_COLUMNS)}", label)
+        missing = [c for c in REQUIRED_COLUMNS if c not in raw]
+        if missing:
+            raise self.error(f"missing column(s) {', '.join(repr(c) for c in missing)}", label)
+        kind = raw["type"]
+        joint_type = JOINT_TYPE_NAMES.get(kind.strip().lower()) if isinstance(kind, str) else None
+        if joint_type is None:
+            raise self.error(f"unknown joint type {kind!r}; use 'revolute' ('R') or 'prismatic' ('P')", label)
+        lower = self.limit(raw.get("lower"), "lower", label)
+        upper = self.limit(raw.get("upper"), "upper", label)
+        if lower is not None and upper is not None and not lower <= upper:
+            raise self.error(f"lower limit {lower:g} is above upper limit {upper:g}", label)
+        row = _Row(
+            label=label, name=name or f"joint{index}", type=joint_type,
+            a=self.scalar(raw["a"], "a", label), alpha=self.scalar(raw["alpha"], "alpha", label),
+            d=self.scalar(raw["d"], "d", label), theta=self.scalar(raw["theta"], "theta", label),
+            mass=self.scalar(raw["mass"], "mass", label), com=self.vector(raw["com"], "com", label),
+            inertia=self.inertia(raw["inertia"], "inertia", label), lower=lower, upper=upper)
+        # Mass and inertia are checked as given (a rotation changes neither the
+        # principal moments nor the sign of the mass), so the error names the row.
+        check_inertial(Link(row.name, row.mass, row.com, row.inertia), source=self.source, element=label)
+        return row
+
+
+def _has_symbols(x: Scalar) -> bool:
+    return isinstance(x, sp.Basic) and bool(x.free_symbols)
+
+
+def _float_if_inexact(x: sp.Expr) -> Scalar:
+    """A float for a numeric expression with float parts; exact otherwise."""
+    if not x.free_symbols and x.has(sp.Float):
+        return float(x)
+    return x
+
+
+def _tidy(x: Scalar) -> Scalar:
+    """Plain Python numbers where nothing is lost: ``int`` for exact integers,
+    ``float`` for anything computed from floats; exact or symbolic otherwise."""
+    if isinstance(x, sp.Basic):
+        if x.free_symbols:
+            return x
+        if x.is_Integer:
+            return int(x)
+        if x.has(sp.Float):
+            return float(x)
+    return x
+
+
+def _cos_sin(angle: Scalar) -> tuple[Scalar, Scalar]:
+    if isinstance(angle, sp.Basic):
+        return sp.cos(angle), sp.sin(angle)
+    return math.cos(angle), math.sin(angle)
+
+
+def _rot_x(angle: Scalar) -> Mat3:
+    c, s = _cos_sin(angle)
+    return ((1, 0, 0), (0, c, -s), (0, s, c))
+
+
+def _rot_z(angle: Scalar) -> Mat3:
+    c, s = _cos_sin(angle)
+    return ((c, -s, 0), (s, c, 0), (0, 0, 1))
+
+
+def standard_fixed_part(a: Scalar, alpha: Scalar, d: Scalar, theta: Scalar) -> tuple[Mat3, Vec3]:
+    """``R_z(theta) T_z(d) T_x(a) R_x(alpha)`` as rotation and translation:
+    ``R = R_z(theta) R_x(alpha)``, ``p = (a cos(theta), a sin(theta), d)``."""
+    c, s = _cos_sin(theta)
+    return _matmul(_rot_z(theta), _rot_x(alpha)), (a * c, a * s, d)
+
+
+def modified_fixed_part(a: Scalar, alpha: Scalar, d: Scalar, theta: Scalar) -> tuple[Mat3, Vec3]:
+    """``R_x(alpha) T_x(a) R_z(theta) T_z(d)`` as rotation and translation:
+    ``R = R_x(alpha) R_z(theta)``, ``p = (a, -d sin(alpha), d cos(alpha))``."""
+    c, s = _cos_sin(alpha)
+    return _matmul(_rot_x(alpha), _rot_z(theta)), (a, -d * s, d * c)
+
+
+def _tidy_vec(v: Iterable[Scalar]) -> Vec3:
+    return tuple(_tidy(x) for x in v)
+
+
+def _tidy_mat(m: Iterable[Iterable[Scalar]]) -> Mat3:
+    return tuple(_tidy_vec(r) for r in m)
+
+
+def _symbol_table(parameters: Mapping | None, reader_source: str) -> tuple[dict[str, sp.Symbol], dict]:
+    """Declared parameter names -> symbols, and symbol -> default value."""
+    names: dict[str, sp.Symbol] = {}
+    defaults: dict[sp.Symbol, float] = {}
+    if parameters is None:
+        return names, defaults
+    if not isinstance(parameters, Mapping):
+        raise ModelError(f"parameters must be a table of name: default value, not {parameters!r}",
+                         source=reader_source, element="parameters")
+    plain = _Reader(reader_source, {})
+    for key, value in parameters.items():
+        name = key.name if isinstance(key, sp.Symbol) else key
+        if not isinstance(name, str) or not name.isidentifier() or keyword.iskeyword(name) or name in _FUNCTIONS:
+            raise ModelError(f"{key!r} cannot be a parameter name (use a plain identifier other than "
+                             f"{', '.join(_FUNCTIONS)})", source=reader_source, element="parameters")
+        symbol = key if isinstance(key, sp.Symbol) else sp.Symbol(name)
+        default = plain.scalar(value, f"default of '{name}'", "parameters")
+        try:
+            defaults[symbol] = float(default)
+        except TypeError:
+            raise ModelError(f"default of '{name}' must be a number, not {value!r}", source=reader_source,
+                             element="parameters") from None
+        names[name] = symbol
+    return names, defaults
+
+
+def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", name: str,
+            gravity: Sequence[Any] = STANDARD_GRAVITY, parameters: Mapping | None = None,
+            source: str = "") -> Robot:
+    """Build a serial robot from a Denavit–Hartenberg table.
+
+    Parameters
+    ----------
+    rows : sequence of mappings
+        One per joint, base to tip, with the columns ``type`` (``'revolute'``,
+        ``'prismatic'``, ``'R'`` or ``'P'``), ``a``, ``alpha``, ``d``, ``theta``
+        (for a revolute joint ``theta`` is the offset added to ``q``, for a
+        prismatic joint ``d`` is), ``mass``, ``com`` (3 numbers) and ``inertia``
+        (``Ixx Iyy Izz Ixy Ixz Iyz`` or a 3x3 matrix, about the centre of mass),
+        both in DH link frame ``i`` of ``convention``; optional ``name``,
+        ``lower``, ``upper``.
+    convention : {'standard', 'modified'}
+        ``A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha)`` or
+        ``A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)``.
+    name : str
+        The robot's name.
+    gravity : 3 values
+        Gravitational acceleration in the base frame.
+    parameters : mapping, optional
+        Symbol name (or sympy symbol) -> default value, for a parametric robot;
+        strings in the table may use these names.
+    source : str
+        Where the table comes from (file or citation); used in error messages.
+
+    Returns
+    -------
+    Robot
+        Validated; link frame ``i`` is the frame right after joint ``i``'s motion.
+
+    Raises
+    ------
+    ModelError
+        Naming the source, the row and what is wrong.
+
+    Examples
+    --------
+    >>> arm = from_dh([{"type": "R", "a": 1, "alpha": 0, "d": 0, "theta": 0, "mass": 2,
+    ...                 "com": ["-1/2", 0, 0], "inertia": ["1/60", "1/6", "1/6", 0, 0, 0]}],
+    ...               name="bar")
+    >>> arm.links[1].com
+    (1/2, 0, 0)
+    """
+    where = source or name
+    if not isinstance(convention, str) or convention.strip().lower() not in CONVENTIONS:
+        raise ModelError(f"unknown convention {convention!r}; use 'standard' (Denavit-Hartenberg, Spong, Corke "
+                         "DHRobot) or 'modified' (Craig, Khalil-Kleinfinger)", source=where, element="convention")
+    convention = convention.strip().lower()
+    names, defaults = _symbol_table(parameters, where)
+    reader = _Reader(where, names)
+    if isinstance(rows, (str, bytes, Mapping)) or not isinstance(rows, Sequence):
+        raise ModelError(f"the joints must be a list of rows, not {type(rows).__name__}", source=where,
+                         element="joints")
+    if len(rows) == 0:
+        raise ModelError("empty table: the robot needs at least one joint row", source=where, element="joints")
+    table = [reader.row(i, raw) for i, raw in enumerate(rows, start=1)]
+    gravity_vector = reader.vector(gravity, "gravity", "gravity")
+
+    links = [Link("base")]
+    joints = []
+    placement: tuple[Mat3, Vec3] = (IDENTITY3, ZERO3)  # origin of the next joint (standard convention)
+    for k, row in enumerate(table):
+        if convention == "standard":
+            origin = placement
+            R_f, p_f = standard_fixed_part(row.a, row.alpha, row.d, row.theta)
+            com = _add(_matvec(R_f, row.com), p_f)
+            inertia = _matmul(R_f, _matmul(row.inertia, _transpose(R_f)))
+            placement = (R_f, p_f)
+        else:
+            origin = modified_fixed_part(row.a, row.alpha, row.d, row.theta)
+            com, inertia = row.com, row.inertia
+        links.append(Link(f"link{k + 1}", _tidy(row.mass), _tidy_vec(com), _tidy_mat(inertia)))
+        joints.append(Joint(row.name, row.type, parent=k, child=k + 1, axis=(0, 0, 1),
+                            origin_rotation=_tidy_mat(origin[0]), origin_xyz=_tidy_vec(origin[1]),
+                            lower=row.lower, upper=row.upper))
+    duplicates = sorted({j.name for j in joints if sum(other.name == j.name for other in joints) > 1})
+    if duplicates:
+        raise ModelError(f"joint name(s) {', '.join(repr(n) for n in duplicates)} used more than once",
+                         source=where, element="joints")
+    robot = Robot(name, tuple(links), tuple(joints), gravity=_tidy_vec(gravity_vector), parameters=defaults,
+                  source=source)
+    return validate(robot)
+
+
+def load_dh_file(path: str | Path, *, name: str | None = None) -> Robot:
+    """Read a DH table from a YAML (``.yaml``, ``.yml``) or TOML (``.toml``) file.
+
+    Top-level keys: ``name``, ``convention`` (``standard`` or ``modified``),
+    optional ``gravity`` (3 values), optional ``parameters`` (name: default),
+    ``joints`` (the rows of :func:`from_dh`), and free-text ``reference`` and
+    ``notes``.  ``name`` overrides the file's name.
+
+    Raises
+    ------
+    ModelError
+        Naming the file, the row (``row 3 (joint 'j3')``) and what is wrong.
+    """
+    path = Path(path)
+    source = str(path)
+    suffix = path.suffix.lower()
+    if suffix not in (".yaml", ".yml", ".toml"):
+        raise ModelError(f"unsupported DH file type '{path.suffix}'; use .yaml, .yml or .toml", source=source)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelError("no such file", source=source) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ModelError(f"cannot read the file ({exc})", source=source) from None
+    data = _parse_yaml(text, source) if suffix in (".yaml", ".yml") else _parse_toml(text, source)
+    if data is None:
+        raise ModelError("empty file: expected name, convention and joints", source=source)
+    if not isinstance(data, Mapping):
+        raise ModelError(f"the file must be a table with name, convention and joints, not {type(data).__name__}",
+                         source=source)
+    unknown = [str(k) for k in data if k not in FILE_KEYS]
+    if unknown:
+        raise ModelError(f"unknown key(s) {', '.join(repr(k) for k in unknown)}; keys are {', '.join(FILE_KEYS)}",
+                         source=source)
+    if "convention" not in data:
+        raise ModelError("missing 'convention' (standard or modified)", source=source)
+    if "joints" not in data or data["joints"] is None:
+        raise ModelError("missing 'joints': the table of DH rows", source=source)
+    robot_name = name or data.get("name") or path.stem
+    if not isinstance(robot_name, str):
+        raise ModelError(f"name {robot_name!r} is not a string", source=source, element="name")
+    return from_dh(data["joints"], convention=data["convention"], name=robot_name,
+                   gravity=data.get("gravity", STANDARD_GRAVITY), parameters=data.get("parameters"),
+                   source=source)
+
+
+def _parse_yaml(text: str, source: str) -> Any:
+    import yaml
+
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else None
+        raise ModelError(f"bad YAML syntax: {problem}", source=source, element=where) from None
+
+
+def _parse_toml(text: str, source: str) -> Any:
+    import tomllib
+
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"bad TOML syntax: {exc}", source=source) from None
