@@ -20,6 +20,8 @@ setup: $(STAMP)
 demo: setup
 	$(BIN)/eombench robots
 	$(BIN)/eombench references iiwa
+	$(BIN)/eombench derive planar_2r --method lagrange
+	$(BIN)/eombench verify planar_2r
 
 test: setup
 	$(BIN)/python -m pytest -n 2

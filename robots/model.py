@@ -146,6 +146,51 @@ def quaternion_from_rotation(R: Mat3) -> tuple[float, float, float, float]:
     return (w / n, x / n, y / n, z / n)
 
 
+def _is_exact_rational(x) -> bool:
+    return isinstance(x, int) or (isinstance(x, sp.Basic) and x.is_Rational)
+
+
+def exact_rotation(R: Mat3) -> Mat3:
+    """An exactly orthogonal rational matrix within rounding of the numeric rotation ``R``.
+
+    Symbolic or already exactly orthogonal matrices are returned unchanged.
+    From the unit quaternion ``(w, x, y, z)`` with rational components (not
+    exactly unit), ``R = Q / (w² + x² + y² + z²)`` with ``Q`` the usual quadratic
+    form is exactly orthogonal.
+    """
+    if any(_is_symbolic(x) for row in R for x in row):
+        return R
+    if all(_is_exact_rational(x) for row in R for x in row):
+        M = sp.Matrix(R)
+        if M.T * M == sp.eye(3) and M.det() == 1:
+            return R
+    w, x, y, z = (sp.Rational(c) for c in quaternion_from_rotation(R))
+    n = w * w + x * x + y * y + z * z
+    Q = ((w * w + x * x - y * y - z * z, 2 * (x * y - w * z), 2 * (x * z + w * y)),
+         (2 * (x * y + w * z), w * w - x * x + y * y - z * z, 2 * (y * z - w * x)),
+         (2 * (x * z - w * y), 2 * (y * z + w * x), w * w - x * x - y * y + z * z))
+    return tuple(tuple(q / n for q in row) for row in Q)
+
+
+def exact_unit_vector(v: Vec3) -> Vec3:
+    """An exactly unit rational vector within rounding of the numeric unit vector ``v``.
+
+    Uses the rational parametrisation of the sphere (inverse stereographic
+    projection from the pole farther from ``v``); symbolic or already exactly
+    unit vectors are returned unchanged.
+    """
+    if any(_is_symbolic(x) for x in v):
+        return v
+    if all(_is_exact_rational(x) for x in v) and sum(sp.Rational(x) ** 2 for x in v) == 1:
+        return v
+    f = [float(x) for x in v]
+    sign = -1 if f[2] > 0 else 1              # project from the pole (0, 0, sign)
+    u1 = sp.Rational(f[0] / (1.0 - sign * f[2]))
+    u2 = sp.Rational(f[1] / (1.0 - sign * f[2]))
+    d = u1 * u1 + u2 * u2 + 1
+    return (2 * u1 / d, 2 * u2 / d, sign * (1 - 2 / d))
+
+
 # ---------------------------------------------------------------------------
 # The data model
 # ---------------------------------------------------------------------------
@@ -296,11 +341,16 @@ class Robot:
         return replace(self.map_scalars(to_float), parameters={})
 
     def exact(self) -> "Robot":
-        """The robot with every float turned into the exact rational it stands for.
+        """The robot with exact rational parameters, and exactly rigid.
 
-        Two correct methods that round float coefficients in a different order
-        differ near 1e-16; with exact rationals they agree exactly (or to any
-        precision asked for), which is what the equivalence check needs.
+        Every float becomes the exact rational it stands for.  A float rotation
+        matrix or unit axis is not exactly orthogonal or unit, and a model that
+        is not exactly rigid breaks the identities the equivalence check tests
+        exactly (e.g. Γ = Christoffel symbols of a, at 1e-19).  So each numeric
+        rotation is replaced by the exactly orthogonal rational matrix of its
+        rationalized quaternion, and each numeric axis by the exactly unit
+        rational vector of its rationalized stereographic projection — both
+        within rounding (~1e-16) of the float model.
         """
         def to_exact(x):
             if isinstance(x, float):
@@ -311,7 +361,10 @@ class Robot:
                 return x.xreplace({f: sp.Rational(float(f)) for f in x.atoms(sp.Float)})
             return x
 
-        return self.map_scalars(to_exact)
+        exact = self.map_scalars(to_exact)
+        joints = tuple(replace(j, origin_rotation=exact_rotation(j.origin_rotation), axis=exact_unit_vector(j.axis))
+                       for j in exact.joints)
+        return replace(exact, joints=joints)
 
     def describe(self) -> dict:
         return {

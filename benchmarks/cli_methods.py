@@ -1,0 +1,158 @@
+"""Verbs about the derivation methods: ``methods``, ``derive``, ``verify``."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+from rich.table import Table
+
+from eombench.methods.registry import UnknownMethodError, get_method, method_entries, method_names
+
+from .cli import CommandLineError, JsonOption, app, load_robot, print_json, stdout_console
+
+
+def _method_list(text: str | None) -> list[str]:
+    if not text:
+        return method_names()
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise CommandLineError("--methods is empty; give names separated by commas, e.g. lagrange,newton_euler")
+    for name in names:
+        try:
+            get_method(name)
+        except UnknownMethodError as error:
+            raise CommandLineError(str(error)) from None
+    return names
+
+
+# ---------------------------------------------------------------------------
+# eombench methods
+# ---------------------------------------------------------------------------
+
+
+@app.command("methods")
+def methods_command(json_output: JsonOption = False) -> None:
+    """List the derivation methods: name, title, the handout's equations, available or not (and why)."""
+    rows = [e.describe() for e in method_entries()]
+    if json_output:
+        print_json(rows)
+        return
+    table = Table(title="Derivation methods (each forms (10.9) its own way)")
+    for column in ("name", "title", "equations", "available"):
+        table.add_column(column)
+    for r in rows:
+        table.add_row(r["name"], r["title"], ", ".join(r["equations"]),
+                      "yes" if r["available"] else f"no: {r['error']}")
+    stdout_console().print(table)
+
+
+# ---------------------------------------------------------------------------
+# eombench derive
+# ---------------------------------------------------------------------------
+
+
+@app.command("derive")
+def derive_command(
+    robot: Annotated[str, typer.Argument(help="Catalogue name, chain:N[:SEED], or a .urdf/.yaml/.toml file.")],
+    method: Annotated[str, typer.Option("--method", "-m", help="The derivation method (see `eombench methods`).")],
+    output_format: Annotated[str, typer.Option("--format", help="text, latex or json.")] = "text",
+    simplify: Annotated[bool, typer.Option("--simplify/--no-simplify",
+                                           help="Simplify the entries (default: on for robots up to 3 DoF).")] = None,
+) -> None:
+    """Print the form (10.9) a method formed: a, the non-zero Christoffel symbols Γ, and Q.
+
+    Entries are 0-based: a[α,γ], Γ[α,β,γ] (symmetrized in α, β), Q[γ].
+    """
+    from .canonical import canonical_form, render
+
+    if output_format not in ("text", "latex", "json"):
+        raise CommandLineError(f"--format '{output_format}' is not one of text, latex, json")
+    try:
+        chosen = get_method(method)
+    except UnknownMethodError as error:
+        raise CommandLineError(str(error)) from None
+    model = load_robot(robot)
+    formed = chosen.form(model, "sympy")
+    form = canonical_form(formed, simplify=model.dof <= 3 if simplify is None else simplify)
+    typer.echo(render(form, output_format, title=f"{chosen.title} on {model.name}"))
+
+
+# ---------------------------------------------------------------------------
+# eombench verify
+# ---------------------------------------------------------------------------
+
+
+@app.command("verify")
+def verify_command(
+    robot: Annotated[str, typer.Argument(help="Catalogue name, chain:N[:SEED], or a .urdf/.yaml/.toml file.")],
+    methods: Annotated[str, typer.Option("--methods", help="Comma-separated methods (default: all available).")] = "",
+    states: Annotated[int, typer.Option("--states", help="Random states for the engine comparison.")] = 10,
+    exact_states: Annotated[int, typer.Option("--exact-states", help="Exact rational states for the "
+                                                                     "method-vs-method checks.")] = 2,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the random states.")] = 0,
+    tol: Annotated[float, typer.Option("--tol", help="Relative tolerance against the engines.")] = 1e-9,
+    timeout: Annotated[float, typer.Option("--timeout", help="Time limit per method, in seconds.")] = 300.0,
+    json_output: JsonOption = False,
+) -> None:
+    """Check that every method reduces to form (10.9), that they agree, and agree with the engines.
+
+    For each method: the structure of (10.9) (affine in q'', no q'-linear or q'q'' terms, quadratic in q'),
+    a symmetric and positive definite, Γ the Christoffel symbols of a (8.20), M' − 2C skew-symmetric, its own
+    a, Γ, Q equal to the reduction.  Methods are compared exactly at rational states; each method with
+    Pinocchio, MuJoCo and PyBullet in double precision.  Exit 0 only if everything holds, 1 otherwise.
+    """
+    from .verify import failures, verify
+
+    if states < 1 or exact_states < 1:
+        raise CommandLineError("--states and --exact-states must be at least 1")
+    if not tol > 0:
+        raise CommandLineError(f"--tol must be positive, not {tol:g}")
+    if not timeout > 0:
+        raise CommandLineError(f"--timeout must be positive, not {timeout:g}")
+    names = _method_list(methods)
+    model = load_robot(robot)
+    console = stdout_console()
+    if json_output:
+        report = verify(model, names, states=states, exact_states=exact_states, seed=seed, tol=tol, timeout=timeout)
+        print_json(report)
+    else:
+        with console.status("") as status:
+            report = verify(model, names, states=states, exact_states=exact_states, seed=seed, tol=tol,
+                            timeout=timeout, progress=lambda text: status.update(f"{model.name}: {text}"))
+        _print_verify(report)
+    problems = failures(report)
+    if problems:
+        for p in problems:
+            typer.echo(p, err=True)
+        raise typer.Exit(1)
+
+
+def _print_verify(report: dict) -> None:
+    console = stdout_console()
+    t = Table(title=f"Methods on {report['robot']} ({report['dof']} DoF, sympy)")
+    for column in ("method", "status", "form (s)", "checks"):
+        t.add_column(column)
+    for m in report["methods"]:
+        mine = [c for c in report["identities"] if c["method"] == m["name"]]
+        passed = sum(c["ok"] for c in mine)
+        t.add_row(m["name"], m["status"], f"{m['formation_s']:.2f}" if m["status"] == "ok" else "-",
+                  f"{passed}/{len(mine)} pass")
+    console.print(t)
+    if report["pairs"]:
+        t = Table(title=f"Agreement between methods (exact, {report['exact_states']} rational states)")
+        for column in ("a", "b", "a, Γ, Q"):
+            t.add_column(column)
+        for p in report["pairs"]:
+            t.add_row(p["a"], p["b"], "identical" if p["equal"] else f"differ ({p['max_rel_error']:.2g})")
+        console.print(t)
+    if report["engines"]:
+        t = Table(title=f"Agreement with the engines ({report['states']} states, largest relative difference)")
+        for column in ("method", "engine", "M", "C q'", "g", "C", "verdict"):
+            t.add_column(column, justify="right" if column in ("M", "C q'", "g", "C") else "left")
+        for e in report["engines"]:
+            r = e["max_rel"]
+            t.add_row(e["method"], e["engine"], f"{r['M']:.1e}", f"{r['h']:.1e}", f"{r['g']:.1e}",
+                      f"{r['C']:.1e}" if "C" in r else "-", "agree" if e["ok"] else "DISAGREE")
+        console.print(t)
+    console.print("all checks hold" if report["ok"] else "SOME CHECKS FAIL (see stderr)")

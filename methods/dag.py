@@ -1,0 +1,372 @@
+"""Expression graphs: one representation of formed expressions for all backends.
+
+A formed result is a graph of shared subexpressions (a robot's kinematics
+feeds every equation).  Walking it as a tree is what makes symbolic work
+explode, so everything the harness does with formed expressions — exact and
+numeric evaluation, forward-mode derivatives, operation counts — runs on this
+graph, where each distinct subexpression is one node, visited once.
+
+Nodes are hash-consed: structurally equal subexpressions are one node, however
+the backend stored them.  So the size of a graph is the same for every backend
+that formed the same expression, which is what makes operation counts
+comparable (:func:`count_operations`).
+
+Evaluation (:meth:`Graph.evaluate`) works on numpy arrays of any number type:
+``float64`` for the fast check against the numeric engines, ``object`` arrays of
+exact rationals (``gmpy2.mpq``) for the exact check, and :class:`Dual` numbers
+for directional derivatives.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from fractions import Fraction
+from typing import Callable, Iterable, Sequence
+
+import numpy as np
+
+try:  # exact rationals: gmpy2 is ~10x faster than fractions
+    from gmpy2 import mpq as _rational
+except ImportError:  # pragma: no cover
+    _rational = Fraction
+
+SYM, CONST, ADD, MUL, POW, SIN, COS = range(7)
+OP_NAMES = {SYM: "symbol", CONST: "constant", ADD: "add", MUL: "mul", POW: "pow", SIN: "sin", COS: "cos"}
+
+
+class NotExact(ValueError):
+    """The graph holds something exact rational arithmetic cannot evaluate."""
+
+
+@dataclass
+class Graph:
+    """A hash-consed expression graph.
+
+    ``op[k]``, ``args[k]`` describe node ``k`` (children come before parents);
+    ``value[k]`` is the symbol name (``SYM``), the constant (``CONST``) or the
+    integer exponent (``POW``); ``outputs`` are the node ids of the expressions.
+    """
+
+    op: list
+    args: list
+    value: list
+    outputs: list
+
+    @property
+    def size(self) -> int:
+        return len(self.op)
+
+    def symbol_names(self) -> set[str]:
+        return {self.value[k] for k, o in enumerate(self.op) if o == SYM}
+
+    # -- evaluation -----------------------------------------------------------
+    def evaluate(self, values: dict[str, object], number: str = "float", *, cos_sin: dict | None = None,
+                 tangents: dict[str, object] | None = None) -> list:
+        """Values of the outputs at the given symbol values.
+
+        Parameters
+        ----------
+        values
+            symbol name -> scalar or numpy array (all arrays of one shape).
+        number
+            ``"float"`` (float64), ``"exact"`` (rationals; every constant must be
+            rational and every trig argument a symbol listed in ``cos_sin``), or
+            ``"mp"`` (mpmath numbers at the current ``mpmath.mp.prec``).
+        cos_sin
+            exact mode: symbol name -> (cos, sin) arrays of rationals, e.g. from
+            the rational parametrisation of the unit circle.
+        tangents
+            symbol name -> tangent arrays: evaluate with dual numbers and return
+            ``(value, derivative along the tangent)`` pairs.
+        """
+        if number == "exact":
+            lift: Callable = _exact_constant
+        elif number == "mp":
+            import mpmath
+
+            lift = lambda c: mpmath.mpf(c.p) / c.q if isinstance(c, Fraction) else mpmath.mpf(c)  # noqa: E731
+        else:
+            lift = float
+        sin, cos = _trig(number)
+        vals: list = [None] * self.size
+        dots: list | None = [None] * self.size if tangents is not None else None
+        for k, (op, a) in enumerate(zip(self.op, self.args)):
+            if op == SYM:
+                name = self.value[k]
+                try:
+                    vals[k] = values[name]
+                except KeyError:
+                    raise KeyError(f"no value for symbol '{name}'") from None
+                if dots is not None:
+                    dots[k] = tangents.get(name, 0)
+            elif op == CONST:
+                vals[k] = lift(self.value[k])
+                if dots is not None:
+                    dots[k] = 0
+            elif op == ADD:
+                total = vals[a[0]]
+                for c in a[1:]:
+                    total = total + vals[c]
+                vals[k] = total
+                if dots is not None:
+                    d = dots[a[0]]
+                    for c in a[1:]:
+                        d = d + dots[c]
+                    dots[k] = d
+            elif op == MUL:
+                if dots is None:
+                    prod = vals[a[0]]
+                    for c in a[1:]:
+                        prod = prod * vals[c]
+                    vals[k] = prod
+                else:
+                    prod, d = vals[a[0]], dots[a[0]]
+                    for c in a[1:]:
+                        d = d * vals[c] + prod * dots[c]
+                        prod = prod * vals[c]
+                    vals[k], dots[k] = prod, d
+            elif op == POW:
+                n = self.value[k]
+                base = vals[a[0]]
+                if not isinstance(n, int) and number == "exact":
+                    raise NotExact(f"power with exponent {n}")
+                if isinstance(n, int) and n < 0:
+                    vals[k] = 1 / (base ** (-n)) if number != "float" else np.float_power(base, n)
+                else:
+                    vals[k] = base ** n
+                if dots is not None:
+                    dots[k] = n * base ** (n - 1) * dots[a[0]]
+            elif op in (SIN, COS):
+                arg = a[0]
+                if number == "exact":
+                    name = self.value[arg] if self.op[arg] == SYM else None
+                    if cos_sin is None or name not in cos_sin:
+                        raise NotExact("a trigonometric function of something other than a coordinate")
+                    c, s = cos_sin[name]
+                    vals[k] = s if op == SIN else c
+                    if dots is not None:
+                        dots[k] = (c if op == SIN else -s) * dots[arg]
+                else:
+                    vals[k] = sin(vals[arg]) if op == SIN else cos(vals[arg])
+                    if dots is not None:
+                        dots[k] = (cos(vals[arg]) if op == SIN else -sin(vals[arg])) * dots[arg]
+            else:  # pragma: no cover
+                raise ValueError(f"unknown node type {op}")
+        if dots is None:
+            return [vals[o] for o in self.outputs]
+        return [(vals[o], dots[o]) for o in self.outputs]
+
+
+def _exact_constant(c):
+    if isinstance(c, (int, Fraction)):
+        return _rational(c.numerator, c.denominator) if isinstance(c, Fraction) else _rational(c)
+    raise NotExact(f"the constant {c!r} is not an exact rational")
+
+
+def _trig(number: str):
+    if number == "float":
+        return np.sin, np.cos
+    if number == "mp":
+        import mpmath
+
+        return np.frompyfunc(mpmath.sin, 1, 1), np.frompyfunc(mpmath.cos, 1, 1)
+    return None, None
+
+
+# ---------------------------------------------------------------------------
+# Building graphs
+# ---------------------------------------------------------------------------
+
+
+class GraphBuilder:
+    """Hash-consing construction: ``node(op, args, value)`` returns an existing
+    id when the same node was made before.  ADD and MUL arguments are sorted,
+    so ``a + b`` and ``b + a`` are one node."""
+
+    def __init__(self):
+        self.op, self.args, self.value = [], [], []
+        self._index: dict = {}
+
+    def node(self, op: int, args: Sequence[int] = (), value=None) -> int:
+        if op in (ADD, MUL):
+            args = tuple(sorted(args))
+            if len(args) == 1:
+                return args[0]
+        else:
+            args = tuple(args)
+        key = (op, args, value if op != CONST else (type(value).__name__, value))
+        found = self._index.get(key)
+        if found is not None:
+            return found
+        self.op.append(op)
+        self.args.append(args)
+        self.value.append(value)
+        self._index[key] = len(self.op) - 1
+        return len(self.op) - 1
+
+    def graph(self, outputs: Iterable[int]) -> Graph:
+        return Graph(self.op, self.args, self.value, list(outputs))
+
+
+def from_sympy(exprs: Sequence) -> Graph:
+    """The graph of sympy expressions (each distinct subexpression once)."""
+    import sympy as sp
+
+    builder = GraphBuilder()
+    memo: dict = {}
+
+    def const(x) -> int:
+        if isinstance(x, sp.Integer):
+            return builder.node(CONST, value=int(x))
+        if isinstance(x, sp.Rational):
+            return builder.node(CONST, value=Fraction(int(x.p), int(x.q)))
+        if isinstance(x, sp.Float):
+            return builder.node(CONST, value=float(x))
+        if x is sp.pi:
+            return builder.node(CONST, value=math.pi)
+        if x is sp.E:
+            return builder.node(CONST, value=math.e)
+        raise ValueError(f"cannot put the number {x!r} in an expression graph")
+
+    def visit(root) -> int:
+        stack = [(root, False)]
+        while stack:
+            e, ready = stack.pop()
+            if e in memo:
+                continue
+            if e.is_Symbol:
+                memo[e] = builder.node(SYM, value=e.name)
+                continue
+            if e.is_Number or e.is_NumberSymbol:
+                memo[e] = const(e)
+                continue
+            if not ready:
+                stack.append((e, True))
+                stack.extend((c, False) for c in e.args if c not in memo)
+                continue
+            if e.is_Add:
+                memo[e] = builder.node(ADD, [memo[c] for c in e.args])
+            elif e.is_Mul:
+                memo[e] = builder.node(MUL, [memo[c] for c in e.args])
+            elif e.is_Pow:
+                base, expo = e.args
+                if not expo.is_Integer:
+                    expo_val = Fraction(int(expo.p), int(expo.q)) if expo.is_Rational else float(expo)
+                else:
+                    expo_val = int(expo)
+                memo[e] = builder.node(POW, [memo[base]], expo_val)
+            elif isinstance(e, sp.sin):
+                memo[e] = builder.node(SIN, [memo[e.args[0]]])
+            elif isinstance(e, sp.cos):
+                memo[e] = builder.node(COS, [memo[e.args[0]]])
+            else:
+                raise ValueError(f"cannot put {type(e).__name__} ({e}) in an expression graph; "
+                                 "formed expressions may use + - * /, integer powers, sin and cos")
+        return memo[root]
+
+    outs = [visit(sp.sympify(e)) for e in exprs]
+    return builder.graph(outs)
+
+
+# ---------------------------------------------------------------------------
+# Counting operations, the same way for every backend
+# ---------------------------------------------------------------------------
+
+
+def _node_cost(graph: Graph, k: int) -> int:
+    op, a = graph.op[k], graph.args[k]
+    if op in (ADD, MUL):
+        return len(a) - 1
+    if op == POW:
+        n = graph.value[k]
+        if isinstance(n, int):
+            m = abs(n)
+            # repeated squaring; a reciprocal adds one division
+            return max(0, m.bit_length() - 1 + bin(m).count("1") - 1) + (1 if n < 0 else 0)
+        return 1
+    if op in (SIN, COS):
+        return 1
+    return 0
+
+
+def count_operations(graph: Graph) -> tuple[int, int]:
+    """Operation count ``(before_cse, after_cse)`` of the graph's outputs.
+
+    ``before_cse`` counts the expressions written out as trees (a shared
+    subexpression counted every time it is used); ``after_cse`` counts each
+    distinct subexpression once.  An ``n``-term sum costs ``n − 1`` adds, a
+    ``k``-factor product ``k − 1`` multiplies, ``x**n`` the multiplications of
+    repeated squaring (plus one division if ``n < 0``), ``sin``/``cos`` one call.
+    """
+    tree = [0] * graph.size
+    reachable = [False] * graph.size
+    for o in graph.outputs:
+        reachable[o] = True
+    for k in range(graph.size - 1, -1, -1):
+        if reachable[k]:
+            for c in graph.args[k]:
+                reachable[c] = True
+    after = 0
+    for k in range(graph.size):
+        cost = _node_cost(graph, k)
+        tree[k] = cost + sum(tree[c] for c in graph.args[k])
+        if reachable[k]:
+            after += cost
+    before = sum(tree[o] for o in graph.outputs)
+    return before, after
+
+
+# ---------------------------------------------------------------------------
+# Exact points on the unit circle
+# ---------------------------------------------------------------------------
+
+
+def rational_angle(t) -> tuple:
+    """``(cos q, sin q)`` of ``q = 2 atan t`` as exact rationals:
+    ``cos = (1 − t²)/(1 + t²)``, ``sin = 2t/(1 + t²)``."""
+    t = _rational(t)
+    d = 1 + t * t
+    return (1 - t * t) / d, 2 * t / d
+
+
+__all__ = ["ADD", "COS", "CONST", "Graph", "GraphBuilder", "MUL", "NotExact", "POW", "SIN", "SYM",
+           "count_operations", "from_sympy", "rational_angle"]
+
+
+def to_program(graph: Graph, output_names: Sequence[str], *, shared_only: bool = True) -> list[str]:
+    """The graph as straight-line assignments (``x12 = x3*x7 + sin(q1)``), each
+    subexpression used more than once named once; then ``name = ...`` per output."""
+    uses = [0] * graph.size
+    for k in range(graph.size):
+        for c in graph.args[k]:
+            uses[c] += 1
+    for o in graph.outputs:
+        uses[o] += 1
+    text: list = [None] * graph.size
+    lines = []
+    for k in range(graph.size):
+        op, a, v = graph.op[k], graph.args[k], graph.value[k]
+        if op == SYM:
+            text[k] = v
+            continue
+        if op == CONST:
+            text[k] = str(v) if not (isinstance(v, (int, float)) and v < 0) else f"({v})"
+            continue
+        if op == ADD:
+            body = " + ".join(text[c] for c in a)
+        elif op == MUL:
+            body = "*".join(f"({text[c]})" if graph.op[c] == ADD else text[c] for c in a)
+        elif op == POW:
+            base = text[a[0]] if graph.op[a[0]] in (SYM, CONST) else f"({text[a[0]]})"
+            body = f"{base}**{v}" if not (isinstance(v, int) and v < 0) else f"{base}**({v})"
+        else:
+            body = f"{OP_NAMES[op]}({text[a[0]]})"
+        if uses[k] > 1 or not shared_only:
+            name = f"x{k}"
+            lines.append(f"{name} = {body}")
+            text[k] = name
+        else:
+            text[k] = body
+    lines += [f"{n} = {text[o]}" for n, o in zip(output_names, graph.outputs)]
+    return lines
