@@ -99,7 +99,7 @@ class SympyBackend(Backend):
         return distribute(False)
 
     def simplify(self, expr):
-        return sp.trigsimp(sp.simplify(expr))
+        return sp.trigsimp(sp.expand(sp.simplify(expr)))
 
 
 def _derivative_rule(e, d):

@@ -83,21 +83,23 @@ def forward_kinematics(robot: Robot, backend: Backend, q: list) -> list[BodyFram
         else:
             R_local = R0
             p_local = p0 + (R0 @ axis_local) * q[i]
+        axis0 = R0 @ axis_local                      # the axis in the parent frame, fixed there
         if parent is None:
             R, p = R_local, p_local
-            origin = p0
+            origin, axis = p0, axis0
         else:
             R_parent, p_parent = frames[parent].R, frames[parent].position
             R = R_parent @ R_local
             p = p_parent + R_parent @ p_local
             origin = p_parent + R_parent @ p0
+            axis = R_parent @ axis0
         com_local = vec(backend, link.com)
         inertia_local = mat(backend, link.inertia)
         frames.append(BodyFrame(
             index=i, parent=parent, revolute=joint.is_revolute, mass=backend.constant(link.mass),
             R_local=R_local, p_local=p_local, axis_local=axis_local, com_local=com_local,
             inertia_local=inertia_local,
-            R=R, position=p, origin=origin, axis=R @ axis_local, com=p + R @ com_local,
+            R=R, position=p, origin=origin, axis=axis, com=p + R @ com_local,
             inertia=R @ inertia_local @ R.T,
         ))
     return frames
@@ -111,3 +113,17 @@ def moved_by(robot: Robot, i: int) -> list[int]:
 def gravity(robot: Robot, backend: Backend) -> Vec:
     """The gravity vector ``g`` of the world."""
     return vec(backend, robot.gravity)
+
+
+def angular_velocity_coefficients(robot: Robot, bodies: list[BodyFrame]) -> list[dict[int, Vec]]:
+    """The non-zero ``Ω_α(i)``: the axis ``e_α`` of every revolute joint ``α`` that moves body ``i``."""
+    return [{alpha: bodies[alpha].axis for alpha in robot.ancestors(i) if bodies[alpha].revolute}
+            for i in range(robot.dof)]
+
+
+def angular_velocity(coefficients: dict[int, Vec], qd: list, zero: Vec) -> Vec:
+    """``ω_i = Σ_α Ω_α(i) q̇^α`` from the coefficients of one body."""
+    w = zero
+    for alpha, e in coefficients.items():
+        w = w + e * qd[alpha]
+    return w

@@ -1,0 +1,45 @@
+"""Every method × every robot: reduction to (10.9), identities, exact agreement, engines.
+
+The cheap robots run by default; the 6–7 DoF robots are the slow cells
+(`make test-slow`), whose results the closing notes report.
+"""
+
+import pytest
+
+from eombench.benchmarks.verify import failures, verify
+from eombench.methods.registry import method_names
+from eombench.robots.catalogue import get_robot
+
+BUILT_IN = {"general_laws", "dalembert", "lagrange", "newton_euler"}
+
+FAST = ["planar_2r", "double_pendulum", "scara", "chain:1", "chain:3", "chain:4:1"]
+SLOW = ["stanford", "puma560", "ur5", "panda", "iiwa", "chain:7:3"]
+
+
+def test_all_four_methods_are_registered():
+    assert BUILT_IN <= set(method_names())
+
+
+def _check(spec: str) -> dict:
+    report = verify(get_robot(spec), sorted(BUILT_IN), states=4, exact_states=2, timeout=600)
+    assert failures(report) == [], "\n".join(failures(report))
+    assert report["ok"] is True
+    # every pair compared, every method against every engine
+    assert len(report["pairs"]) == len(BUILT_IN) * (len(BUILT_IN) - 1) // 2
+    assert {(e["method"], e["engine"]) for e in report["engines"]} == {
+        (m, e) for m in BUILT_IN for e in ("pinocchio", "mujoco", "pybullet")}
+    return report
+
+
+@pytest.mark.parametrize("spec", FAST)
+def test_methods_agree(spec):
+    report = _check(spec)
+    names = {c["name"] for c in report["identities"]}
+    assert {"a symmetric", "Γ = Christoffel symbols of a (8.20)", "Ṁ − 2C skew-symmetric",
+            "a positive definite", "affine in q̈ (∂²E/∂q̈² = 0)"} <= names
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec", SLOW)
+def test_methods_agree_slow(spec):
+    _check(spec)
