@@ -135,11 +135,18 @@ def exact_points(robot, count: int, seed: int) -> ExactPoints:
         den = int(rng.integers(2, 12))
         return _rational(Fraction(int(rng.integers(int(low * den), int(high * den) + 1)), den))
 
+    def generic_rational(low, high):
+        # t = 0 or ±1 (q = 0, ±π/2) zeroes sin or cos and could hide a term; q = 0 a prismatic term
+        while True:
+            x = small_rational(low, high)
+            if x not in (0, 1, -1):
+                return x
+
     revolute = [j.is_revolute for j in robot.joints]
     t = np.empty((count, n), dtype=object)
     for s in range(count):
         for i in range(n):
-            t[s, i] = small_rational(-2, 2) if revolute[i] else small_rational(-0.5, 0.5)
+            t[s, i] = generic_rational(-2, 2) if revolute[i] else generic_rational(-0.5, 0.5)
     params = []
     for _ in range(count):
         values = {}
@@ -181,7 +188,9 @@ def _probe_set(n: int, rng: np.random.Generator, zero, make) -> _ProbeSet:
         return v
 
     def rand():
-        return [make(Fraction(int(rng.integers(-9, 10)), int(rng.integers(1, 6)))) for _ in range(n)]
+        # No zero component: a zero would make a test blind to every term of that coordinate.
+        return [make(Fraction(int(rng.choice((-1, 1)) * rng.integers(1, 10)), int(rng.integers(1, 6))))
+                for _ in range(n)]
 
     add("0")
     for al in range(n):
@@ -359,10 +368,29 @@ def _compare(label_a: str, label_b: str, x: Canonical, y: Canonical, points: Exa
     return (not first), worst, first
 
 
+EXACTLY_EVALUABLE = "exactly evaluable (polynomial in q̇, q̈, τ; revolute q only inside sin, cos)"
+
+
+def _inexact_check(formed: Formed, points: ExactPoints, n: int) -> Check:
+    """The failed check for residuals exact arithmetic cannot evaluate (e.g. ``sin(q̇)``), naming the first one."""
+    zero = np.zeros((1, n), dtype=object) + _rational(0)
+    at_rest = _ProbeSet(zero, zero, zero, {"0": 0})
+    for g, residual in enumerate(formed.residuals):
+        try:
+            _evaluate_exact(formed.backend.graph([residual]), points, at_rest, n)
+        except dag.NotExact as error:
+            return Check(formed.method, EXACTLY_EVALUABLE, False,
+                         f"E[{g}] at {points.describe(0)}: {error}; the exact reduction needs a polynomial "
+                         "in q̇, q̈, τ with the revolute coordinates inside sin and cos only")
+    return Check(formed.method, EXACTLY_EVALUABLE, False, "the residuals cannot be evaluated exactly")
+
+
 def reduce_formed(formed: Formed, points: ExactPoints, seed: int = 0) -> Reduction:
     """Check that ``formed`` has form (10.9) and read off ``a``, ``Γ^s``, ``Q`` exactly.
 
-    Adds, when the method formed them itself, the check that its own ``a``,
+    Residuals that exact arithmetic cannot evaluate (a function other than
+    ``sin``/``cos`` of a coordinate, e.g. ``sin(q̇)``) fail at once, with no
+    ``canonical`` values.  Adds, when the method formed them itself, the check that its own ``a``,
     ``Γ``, ``Q`` equal the reduction; and the identities of :func:`identities`.
     """
     n = formed.robot.dof
@@ -370,7 +398,10 @@ def reduce_formed(formed: Formed, points: ExactPoints, seed: int = 0) -> Reducti
     rng = np.random.default_rng(seed + 7919)
     probes = _probe_set(n, rng, _rational(0), _rational)
     graph = formed.backend.graph(formed.residuals)
-    E = _evaluate_exact(graph, points, probes, n)
+    try:
+        E = _evaluate_exact(graph, points, probes, n)
+    except dag.NotExact:
+        return Reduction(name, [_inexact_check(formed, points, n)])
     canonical = _read_off(E, probes, n)
     result = Reduction(name, _structure_checks(name, E, probes, canonical, points, n), canonical)
     if formed.forms_canonical:

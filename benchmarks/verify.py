@@ -141,9 +141,10 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
 
     identities = [c.as_dict() for o in outcomes.values() for c in o.checks]
     formed = [o for o in outcomes.values() if o.status == "ok"]
+    reduced = [o for o in formed if o.reduction.canonical is not None]   # not if E cannot be evaluated exactly
     pairs = []
-    for i, x in enumerate(formed):
-        for y in formed[i + 1:]:
+    for i, x in enumerate(reduced):
+        for y in reduced[i + 1:]:
             pairs.append(reduction.agreement(x.reduction, y.reduction, points))
     engine_rows = []
     if formed and engines:

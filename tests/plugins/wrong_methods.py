@@ -1,0 +1,109 @@
+"""Deliberately wrong derivation methods, for the tests of ``verify`` and of the registry.
+
+Each wraps the Newton–Euler procedure (through the public contract only:
+``Method()._form`` returns a :class:`~eombench.methods.base.Formed`) and breaks
+it in one known place, so a test can say which entry must be reported.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import time
+
+from eombench.methods.base import Formed, FormationMethod
+from eombench.methods.newton_euler import Method as NewtonEuler
+
+
+def _at_rest(formed: Formed, expr):
+    """``expr`` at ``q̇ = q̈ = τ = 0``."""
+    x, backend = formed.coordinates, formed.backend
+    return backend.substitute(expr, {s: backend.zero for s in [*x.qd, *x.qdd, *x.tau]})
+
+
+class FlippedGravity(FormationMethod):
+    """Newton–Euler with the sign of the gravity term of equation 0 flipped.
+
+    ``E_0 − 2 E_0(q, 0, 0, 0)`` turns ``−Q_0`` into ``+Q_0`` and leaves ``a``
+    and ``Γ`` alone: still form (10.9), every identity holds, only the
+    comparison with another method or an engine can find it (in ``Q[0]``).
+    """
+
+    name = "flipped_gravity"
+    title = "Newton–Euler with the gravity of equation 0 flipped (wrong on purpose)"
+    equations = ("10.9",)
+
+    def _form(self, robot, backend):
+        formed = NewtonEuler()._form(robot, backend)
+        E = list(formed.residuals)
+        E[0] = E[0] - 2 * _at_rest(formed, E[0])
+        return dataclasses.replace(formed, method=self.name, residuals=E)
+
+
+class HeavierInOneEquation(FormationMethod):
+    """Newton–Euler whose equation 0 is formed with the mass of the last body doubled.
+
+    The other equations are right, so ``a`` is no longer symmetric and
+    ``a[0,0]`` differs from every correct method.
+    """
+
+    name = "heavier_in_one_equation"
+    title = "Newton–Euler with one body's mass doubled in equation 0 (wrong on purpose)"
+    equations = ("10.9",)
+
+    def _form(self, robot, backend):
+        formed = NewtonEuler()._form(robot, backend)
+        last = robot.joints[-1].child
+        links = list(robot.links)
+        links[last] = dataclasses.replace(links[last], mass=2 * links[last].mass)
+        heavier = NewtonEuler()._form(dataclasses.replace(robot, links=tuple(links)), backend)
+        E = [heavier.residuals[0], *formed.residuals[1:]]
+        return dataclasses.replace(formed, method=self.name, residuals=E)
+
+
+class NeverFinishes(FormationMethod):
+    """A formation that runs away: ``verify`` must end it at its time limit."""
+
+    name = "never_finishes"
+    title = "Sleeps forever (a runaway formation)"
+
+    def _form(self, robot, backend):
+        while True:
+            time.sleep(60)
+
+
+class RaisesInFormation(FormationMethod):
+    """A formation that fails with an exception."""
+
+    name = "raises_in_formation"
+    title = "Raises ValueError"
+
+    def _form(self, robot, backend):
+        raise ValueError("this procedure has no equation for a prismatic joint")
+
+
+class DiesInFormation(FormationMethod):
+    """A formation whose process dies without a word (as after a crash in native code)."""
+
+    name = "dies_in_formation"
+    title = "Ends its process"
+
+    def _form(self, robot, backend):
+        os._exit(3)
+
+
+class NewtonEulerTwin(NewtonEuler):
+    """A third-party plugin that takes a built-in method's name (the built-in must win)."""
+
+    title = "An impostor of newton_euler"
+
+
+class NoName(FormationMethod):
+    """A plugin class that forgot its ``name``."""
+
+    def _form(self, robot, backend):  # pragma: no cover - never formed
+        raise AssertionError
+
+
+NOT_A_METHOD = object()
+"""An entry point may name this by mistake."""

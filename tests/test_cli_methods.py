@@ -1,0 +1,206 @@
+"""The verbs about derivation methods: ``eombench methods``, ``derive`` and ``verify``.
+
+In-process runs with Typer's ``CliRunner`` (stdout and stderr apart).  What
+``derive`` prints is parsed back with sympy and compared with the textbook
+equations of the planar elbow arm (``textbook_2r``); ``verify`` is run on
+Newton–Euler alone where no other method is needed, and against a
+deliberately wrong plugin (``tests/plugins``) to see it fail by name.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+
+import pytest
+import sympy as sp
+from typer.testing import CliRunner
+
+from eombench.benchmarks.cli import app
+from eombench.methods.backends import SympyBackend
+from eombench.methods.kinematics import coordinates
+from eombench.robots.catalogue import get_robot
+
+from plugins import use_entry_points
+from test_cli_references import assert_one_line_error
+from textbook_2r import planar_2r_textbook
+
+runner = CliRunner()
+
+PLUGINS = dict(flipped_gravity="plugins.wrong_methods:FlippedGravity", broken="plugins.broken_plugin")
+WIDE = {"COLUMNS": "250"}      # rich wraps table cells to the terminal width
+
+
+def run(*args: str):
+    return runner.invoke(app, list(args), env=WIDE)
+
+
+# ---------------------------------------------------------------------------
+# eombench methods
+# ---------------------------------------------------------------------------
+
+def test_methods_json_lists_every_method_with_its_availability():
+    result = run("methods", "--json")
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.stdout)
+    assert isinstance(rows, list) and rows
+    for row in rows:
+        assert set(row) == {"name", "title", "equations", "origin", "available", "error"}
+        assert isinstance(row["equations"], list) and isinstance(row["available"], bool)
+        assert (row["error"] is None) == row["available"]
+    (newton_euler,) = [r for r in rows if r["name"] == "newton_euler"]
+    assert newton_euler["available"] and newton_euler["origin"] == "built-in"
+    assert newton_euler["title"].startswith("Newton–Euler")
+    assert "10.9" in newton_euler["equations"]
+
+
+def test_methods_lists_a_broken_plugin_as_unavailable_and_does_not_crash(monkeypatch):
+    use_entry_points(monkeypatch, **PLUGINS)
+    table = run("methods")
+    assert table.exit_code == 0, table.output
+    assert "no: ImportError: this plugin needs the package 'not_installed_cas'" in table.stdout
+    assert "flipped_gravity" in table.stdout and "newton_euler" in table.stdout
+    assert table.stderr == ""
+    rows = {r["name"]: r for r in json.loads(run("methods", "--json").stdout)}
+    assert rows["broken"]["available"] is False
+    assert rows["broken"]["origin"] == "entry point plugins.broken_plugin"
+    assert rows["broken"]["error"].startswith("ImportError: ")
+    assert rows["flipped_gravity"]["available"] is True
+
+
+# ---------------------------------------------------------------------------
+# eombench derive
+# ---------------------------------------------------------------------------
+
+def textbook_entries() -> tuple[dict, dict]:
+    """The non-zero entries of the textbook (10.9) of ``planar_2r`` by their labels, and the names of the symbols."""
+    robot = get_robot("planar_2r")
+    q = coordinates(SympyBackend(), 2).q
+    a, G, Q = planar_2r_textbook(robot, q)
+    entries = {f"a[{i},{j}]": a[i][j] for i in range(2) for j in range(2)}
+    entries |= {f"Γ[{i},{j},{k}]": (G[i][j][k] + G[j][i][k]) / 2
+                for i in range(2) for j in range(i, 2) for k in range(2)}
+    entries |= {f"Q[{k}]": Q[k] for k in range(2)}
+    names = {str(s): s for s in [*robot.parameters, *q]}
+    return {label: e for label, e in entries.items() if sp.simplify(e) != 0}, names
+
+
+def assert_textbook(printed: dict[str, str]) -> None:
+    expected, names = textbook_entries()
+    assert set(printed) == set(expected)
+    for label, text in printed.items():
+        difference = sp.sympify(text, locals=names) - expected[label]
+        assert sp.simplify(sp.expand_trig(difference)) == 0, (label, text)
+
+
+def test_derive_text_prints_the_textbook_entries():
+    result = run("derive", "planar_2r", "--method", "newton_euler")
+    assert result.exit_code == 0, result.output
+    assert "a[0,0] = " in result.stdout and "cos(q2)" in result.stdout
+    printed = dict(line.split(" = ", 1) for line in result.stdout.splitlines()
+                   if re.match(r"(a|Γ|Q)\[[0-9,]+\] = ", line))
+    assert_textbook(printed)
+    assert result.stderr == ""
+
+
+def test_derive_json_parses_to_the_textbook_entries():
+    result = run("derive", "planar_2r", "--method", "newton_euler", "--format", "json")
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    assert (report["robot"], report["method"]) == ("planar_2r", "newton_euler")
+    assert_textbook(report["entries"])
+
+
+def test_derive_latex_is_an_align_environment():
+    result = run("derive", "planar_2r", "--method", "newton_euler", "--format", "latex")
+    assert result.exit_code == 0, result.output
+    text = result.stdout
+    assert "\\begin{align*}" in text and "\\end{align*}" in text
+    assert text.index("\\begin{align*}") < text.index("a_{00} &= ") < text.index("\\end{align*}")
+    assert "\\cos{\\left(q_{2} \\right)}" in text
+    body = text[text.index("\\begin{align*}"):]
+    assert all(line.startswith("%") for line in text[:text.index("\\begin{align*}")].splitlines())
+    assert body.count(" \\\\") == len(textbook_entries()[0])
+
+
+# ---------------------------------------------------------------------------
+# eombench verify
+# ---------------------------------------------------------------------------
+
+def test_verify_json_report_shape():
+    result = run("verify", "planar_2r", "--methods", "newton_euler", "--states", "3", "--json")
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    assert {"robot", "methods", "pairs", "engines", "identities", "ok"} <= set(report)
+    assert report["robot"] == "planar_2r" and report["ok"] is True
+    assert [(m["name"], m["status"]) for m in report["methods"]] == [("newton_euler", "ok")]
+    assert report["pairs"] == []
+    assert {e["engine"] for e in report["engines"]} == {"pinocchio", "mujoco", "pybullet"}
+    for row in report["engines"]:
+        assert {"method", "engine", "max_rel_error"} <= set(row)
+        assert row["method"] == "newton_euler" and 0 <= row["max_rel_error"] <= 1e-9
+    names = [c["name"] for c in report["identities"]]
+    for start in ("affine in q̈", "a symmetric", "Γ = Christoffel symbols of a", "Ṁ − 2C skew-symmetric",
+                  "a positive definite"):
+        assert sum(n.startswith(start) for n in names) == 1, names
+    for check in report["identities"]:
+        assert {"method", "name", "ok"} <= set(check) and check["ok"] is True
+    assert result.stderr == ""
+
+
+def test_verify_pairs_have_their_keys(monkeypatch):
+    use_entry_points(monkeypatch, **PLUGINS)
+    result = run("verify", "planar_2r", "--methods", "newton_euler,flipped_gravity", "--states", "2", "--json")
+    assert result.exit_code == 1
+    (pair,) = json.loads(result.stdout)["pairs"]
+    assert {"a", "b", "equal", "max_rel_error"} <= set(pair)
+    assert (pair["a"], pair["b"], pair["equal"]) == ("newton_euler", "flipped_gravity", False)
+
+
+def test_verify_table_exit_0_when_everything_holds():
+    result = run("verify", "planar_2r", "--methods", "newton_euler", "--states", "2")
+    assert result.exit_code == 0, result.output
+    assert "newton_euler" in result.stdout and "all checks hold" in result.stdout
+    assert result.stderr == ""
+
+
+def test_verify_a_wrong_method_exits_1_and_names_the_entry_on_stderr(monkeypatch):
+    use_entry_points(monkeypatch, **PLUGINS)
+    result = run("verify", "planar_2r", "--methods", "newton_euler,flipped_gravity", "--states", "2")
+    assert result.exit_code == 1
+    assert "SOME CHECKS FAIL" in result.stdout
+    sentences = result.stderr.splitlines()
+    assert any(re.match(r"methods 'newton_euler' and 'flipped_gravity' disagree: Q\[0\] at state [0-9]+ \(q = ", s)
+               for s in sentences), result.stderr
+    assert any(s.startswith("method 'flipped_gravity' disagrees with pinocchio beyond tol 1e-09") for s in sentences)
+    assert "Traceback" not in result.stderr
+
+
+def test_verify_skips_a_broken_plugin_it_was_not_asked_for(monkeypatch):
+    use_entry_points(monkeypatch, **PLUGINS)
+    result = run("verify", "planar_2r", "--methods", "newton_euler", "--states", "2", "--json")
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.stdout)["ok"] is True
+
+
+@pytest.mark.parametrize("args, fragments", [
+    (["verify", "planar_2r", "--methods", "nope"], ["unknown method 'nope'", "newton_euler"]),
+    (["verify", "planar_2r", "--methods", ","], ["--methods is empty"]),
+    (["verify", "no_such_robot", "--methods", "newton_euler"], ["unknown robot 'no_such_robot'"]),
+    (["verify", "planar_2r", "--methods", "newton_euler", "--states", "0"], ["--states"]),
+    (["verify", "planar_2r", "--methods", "newton_euler", "--exact-states", "0"], ["--exact-states"]),
+    (["verify", "planar_2r", "--methods", "newton_euler", "--tol", "0"], ["--tol"]),
+    (["verify", "planar_2r", "--methods", "newton_euler", "--timeout", "-1"], ["--timeout"]),
+    (["derive", "planar_2r", "--method", "newton_euler", "--format", "pdf"], ["--format 'pdf'"]),
+    (["derive", "planar_2r", "--method", "nope"], ["unknown method 'nope'"]),
+    (["derive", "no_such_robot", "--method", "newton_euler"], ["unknown robot 'no_such_robot'"]),
+])
+def test_bad_input_is_one_line_and_exit_2(args, fragments):
+    assert_one_line_error(run(*args), *fragments)
+
+
+def test_asking_for_an_unavailable_method_is_one_line_and_exit_2(monkeypatch):
+    use_entry_points(monkeypatch, **PLUGINS)
+    assert_one_line_error(run("verify", "planar_2r", "--methods", "newton_euler,broken"),
+                          "method 'broken' is unavailable: ImportError: this plugin needs")
+    assert_one_line_error(run("derive", "planar_2r", "--method", "broken"), "method 'broken' is unavailable")
