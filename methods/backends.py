@@ -44,20 +44,7 @@ class SympyBackend(Backend):
     def substitute(self, expr, mapping):
         """``expr`` with symbols replaced (each distinct subexpression rebuilt once)."""
         memo = {sp.sympify(k): sp.sympify(v) for k, v in mapping.items()}
-        stack = [(sp.sympify(expr), False)]
-        while stack:
-            e, ready = stack.pop()
-            if e in memo:
-                continue
-            if e.is_Atom:
-                memo[e] = e
-                continue
-            if not ready:
-                stack.append((e, True))
-                stack.extend((c, False) for c in e.args if c not in memo)
-                continue
-            memo[e] = e.func(*[memo[c] for c in e.args])
-        return memo[sp.sympify(expr)]
+        return _map_graph(sp.sympify(expr), memo, lambda atom: atom, lambda e, args: e.func(*args))
 
     def _forward(self, root, seed):
         """Directional derivative of ``root`` along ``seed`` (symbol -> its derivative).
@@ -70,20 +57,9 @@ class SympyBackend(Backend):
         """
         cache = self._derivative_caches.setdefault(seed, {})
         seeds = dict(seed)
-        stack = [(sp.sympify(root), False)]
-        while stack:
-            e, ready = stack.pop()
-            if e in cache:
-                continue
-            if e.is_Atom:
-                cache[e] = seeds.get(e, sp.S.Zero) if e.is_Symbol else sp.S.Zero
-                continue
-            if not ready:
-                stack.append((e, True))
-                stack.extend((c, False) for c in e.args if c not in cache)
-                continue
-            cache[e] = _derivative_rule(e, [cache[c] for c in e.args])
-        return cache[sp.sympify(root)]
+        return _map_graph(sp.sympify(root), cache,
+                          lambda atom: seeds.get(atom, sp.S.Zero) if atom.is_Symbol else sp.S.Zero,
+                          _derivative_rule)
 
     def is_zero(self, expr):
         return expr == 0
@@ -100,6 +76,25 @@ class SympyBackend(Backend):
 
     def simplify(self, expr):
         return sp.trigsimp(sp.expand(sp.simplify(expr)))
+
+
+def _map_graph(root, memo: dict, leaf, node):
+    """Map every distinct subexpression of ``root`` once, children first:
+    ``memo[atom] = leaf(atom)``, ``memo[e] = node(e, [memo[c] for c in e.args])``.
+    Iterative, so deep expressions do not hit the recursion limit."""
+    stack = [(root, False)]
+    while stack:
+        e, ready = stack.pop()
+        if e in memo:
+            continue
+        if e.is_Atom:
+            memo[e] = leaf(e)
+        elif not ready:
+            stack.append((e, True))
+            stack.extend((c, False) for c in e.args if c not in memo)
+        else:
+            memo[e] = node(e, [memo[c] for c in e.args])
+    return memo[root]
 
 
 def _derivative_rule(e, d):
