@@ -9,6 +9,7 @@ from __future__ import annotations
 import sympy as sp
 
 from .algebra import Backend, BackendLimitation
+from .dag import map_sympy_graph
 
 
 class SympyBackend(Backend):
@@ -44,7 +45,7 @@ class SympyBackend(Backend):
     def substitute(self, expr, mapping):
         """``expr`` with symbols replaced (each distinct subexpression rebuilt once)."""
         memo = {sp.sympify(k): sp.sympify(v) for k, v in mapping.items()}
-        return _map_graph(sp.sympify(expr), memo, lambda atom: atom, lambda e, args: e.func(*args))
+        return map_sympy_graph(sp.sympify(expr), memo, lambda atom: atom, lambda e, args: e.func(*args))
 
     def _forward(self, root, seed):
         """Directional derivative of ``root`` along ``seed`` (symbol -> its derivative).
@@ -57,7 +58,7 @@ class SympyBackend(Backend):
         """
         cache = self._derivative_caches.setdefault(seed, {})
         seeds = dict(seed)
-        return _map_graph(sp.sympify(root), cache,
+        return map_sympy_graph(sp.sympify(root), cache,
                           lambda atom: seeds.get(atom, sp.S.Zero) if atom.is_Symbol else sp.S.Zero,
                           _derivative_rule)
 
@@ -76,25 +77,6 @@ class SympyBackend(Backend):
 
     def simplify(self, expr):
         return sp.trigsimp(sp.expand(sp.simplify(expr)))
-
-
-def _map_graph(root, memo: dict, leaf, node):
-    """Map every distinct subexpression of ``root`` once, children first:
-    ``memo[atom] = leaf(atom)``, ``memo[e] = node(e, [memo[c] for c in e.args])``.
-    Iterative, so deep expressions do not hit the recursion limit."""
-    stack = [(root, False)]
-    while stack:
-        e, ready = stack.pop()
-        if e in memo:
-            continue
-        if e.is_Atom:
-            memo[e] = leaf(e)
-        elif not ready:
-            stack.append((e, True))
-            stack.extend((c, False) for c in e.args if c not in memo)
-        else:
-            memo[e] = node(e, [memo[c] for c in e.args])
-    return memo[root]
 
 
 def _derivative_rule(e, d):

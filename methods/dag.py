@@ -209,6 +209,25 @@ class GraphBuilder:
         return Graph(self.op, self.args, self.value, list(outputs))
 
 
+def map_sympy_graph(root, memo: dict, leaf, node):
+    """Map every distinct subexpression of the sympy expression ``root`` once, children first:
+    ``memo[atom] = leaf(atom)``, ``memo[e] = node(e, [memo[c] for c in e.args])``.
+    Iterative, so deep expressions do not hit the recursion limit."""
+    stack = [(root, False)]
+    while stack:
+        e, ready = stack.pop()
+        if e in memo:
+            continue
+        if e.is_Atom:
+            memo[e] = leaf(e)
+        elif not ready:
+            stack.append((e, True))
+            stack.extend((c, False) for c in e.args if c not in memo)
+        else:
+            memo[e] = node(e, [memo[c] for c in e.args])
+    return memo[root]
+
+
 def from_sympy(exprs: Sequence) -> Graph:
     """The graph of sympy expressions (each distinct subexpression once)."""
     import sympy as sp
@@ -229,43 +248,30 @@ def from_sympy(exprs: Sequence) -> Graph:
             return builder.node(CONST, value=math.e)
         raise ValueError(f"cannot put the number {x!r} in an expression graph")
 
-    def visit(root) -> int:
-        stack = [(root, False)]
-        while stack:
-            e, ready = stack.pop()
-            if e in memo:
-                continue
-            if e.is_Symbol:
-                memo[e] = builder.node(SYM, value=e.name)
-                continue
-            if e.is_Number or e.is_NumberSymbol:
-                memo[e] = const(e)
-                continue
-            if not ready:
-                stack.append((e, True))
-                stack.extend((c, False) for c in e.args if c not in memo)
-                continue
-            if e.is_Add:
-                memo[e] = builder.node(ADD, [memo[c] for c in e.args])
-            elif e.is_Mul:
-                memo[e] = builder.node(MUL, [memo[c] for c in e.args])
-            elif e.is_Pow:
-                base, expo = e.args
-                if not expo.is_Integer:
-                    expo_val = Fraction(int(expo.p), int(expo.q)) if expo.is_Rational else float(expo)
-                else:
-                    expo_val = int(expo)
-                memo[e] = builder.node(POW, [memo[base]], expo_val)
-            elif isinstance(e, sp.sin):
-                memo[e] = builder.node(SIN, [memo[e.args[0]]])
-            elif isinstance(e, sp.cos):
-                memo[e] = builder.node(COS, [memo[e.args[0]]])
-            else:
-                raise ValueError(f"cannot put {type(e).__name__} ({e}) in an expression graph; "
-                                 "formed expressions may use + - * /, integer powers, sin and cos")
-        return memo[root]
+    def leaf(e) -> int:
+        return builder.node(SYM, value=e.name) if e.is_Symbol else const(e)
 
-    outs = [visit(sp.sympify(e)) for e in exprs]
+    def node(e, args) -> int:
+        if e.is_Add:
+            return builder.node(ADD, args)
+        elif e.is_Mul:
+            return builder.node(MUL, args)
+        elif e.is_Pow:
+            expo = e.args[1]
+            if not expo.is_Integer:
+                expo_val = Fraction(int(expo.p), int(expo.q)) if expo.is_Rational else float(expo)
+            else:
+                expo_val = int(expo)
+            return builder.node(POW, [args[0]], expo_val)
+        elif isinstance(e, sp.sin):
+            return builder.node(SIN, [args[0]])
+        elif isinstance(e, sp.cos):
+            return builder.node(COS, [args[0]])
+        else:
+            raise ValueError(f"cannot put {type(e).__name__} ({e}) in an expression graph; "
+                             "formed expressions may use + - * /, integer powers, sin and cos")
+
+    outs = [map_sympy_graph(sp.sympify(e), memo, leaf, node) for e in exprs]
     return builder.graph(outs)
 
 
