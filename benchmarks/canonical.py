@@ -41,9 +41,11 @@ def canonical_form(formed: Formed, simplify: bool = False) -> CanonicalForm:
             Q = list(formed.generalized_forces)
         else:
             E = formed.residuals
-            a = [[b.diff(E[g], x.qdd[al]) for g in range(n)] for al in range(n)]
-            first = [[b.diff(E[g], x.qd[al]) for g in range(n)] for al in range(n)]
-            gamma = [[[b.diff(first[al][g], x.qd[be]) / 2 for g in range(n)] for be in range(n)] for al in range(n)]
+            dE_dqdd = b.jacobian(E, x.qdd)                    # [γ][α]
+            a = [[dE_dqdd[g][al] for g in range(n)] for al in range(n)]
+            dE_dqd = b.jacobian(E, x.qd)                      # [γ][α]
+            second = b.jacobian([dE_dqd[g][al] for al in range(n) for g in range(n)], x.qd)
+            gamma = [[[second[al * n + g][be] / 2 for g in range(n)] for be in range(n)] for al in range(n)]
             rest = {s: b.zero for s in list(x.qd) + list(x.qdd) + list(x.tau)}
             Q = [-b.substitute(E[g], rest) for g in range(n)]
         if simplify:

@@ -296,8 +296,11 @@ def _read_off(E: np.ndarray, probes: _ProbeSet, n: int) -> Canonical:
     return Canonical(a=a, gamma=gamma, Q=-E0.T)
 
 
-def _structure_checks(name: str, E: np.ndarray, probes: _ProbeSet, canonical: Canonical, points: ExactPoints,
-                      n: int) -> list[Check]:
+def _structure_checks(name: str, E: np.ndarray, probes: _ProbeSet, canonical: Canonical, points,
+                      n: int, tolerance: float | None = None) -> list[Check]:
+    """The derivative tests of form (10.9) on residual values ``E[γ, state, probe]``: exact
+    equality in exact mode; in float mode (``tolerance``) each test quantity must be below
+    ``tolerance`` times the largest ``|E|`` at that state."""
     ix = probes.index
     P = lambda key: E[:, :, ix[key]]  # noqa: E731
     E0 = P("0")
@@ -322,8 +325,14 @@ def _structure_checks(name: str, E: np.ndarray, probes: _ProbeSet, canonical: Ca
             rebuilt[g, s] = total
     tests.append(("form (10.9) rebuilds E", P("full") - rebuilt))
     checks = []
+    if tolerance is None:
+        failing = lambda residue: residue != 0  # noqa: E731
+    else:
+        scale = np.maximum(np.max(np.abs(E.astype(float)), axis=(0, 2)), 1e-300)     # per state
+        failing = lambda residue: ~(np.abs(residue.astype(float)) <= tolerance * scale[None, :])  # noqa: E731
     for label, residue in tests:
-        bad = [(g, s) for g in range(n) for s in range(residue.shape[1]) if residue[g, s] != 0]
+        mask = failing(residue)
+        bad = [(g, s) for g in range(n) for s in range(residue.shape[1]) if mask[g, s]]
         if bad:
             g, s = bad[0]
             detail = (f"E[{g}] at {points.describe(s)}: the test quantity is {float(residue[g, s]):.6g}, not 0 "
@@ -485,12 +494,42 @@ __all__ = ["Canonical", "Check", "ExactPoints", "Reduction", "agreement", "exact
 # ---------------------------------------------------------------------------
 
 
+@dataclass
+class FloatStates:
+    """Float coordinates ``q[s, i]`` at which a result is read off (for messages)."""
+
+    q: np.ndarray
+
+    def describe(self, s: int) -> str:
+        return f"float state {s} (q = {np.array2string(self.q[s], precision=4, separator=', ')})"
+
+
+def float_reduction(formed: Formed, q_states: np.ndarray, tolerance: float = 1e-9,
+                    graph: dag.Graph | None = None) -> tuple[Canonical, list[Check]]:
+    """The reduction in float64: ``a``, ``Γ^s``, ``Q`` read off at ``q_states`` and the
+    structure tests of form (10.9) within ``tolerance`` (for backends without exact numbers)."""
+    n = formed.robot.dof
+    probes = _probe_set(n, np.random.default_rng(0), 0.0, float)
+    E = _float_residuals(formed, q_states, probes, graph=graph)
+    canonical = _read_off(E, probes, n)
+    checks = _structure_checks(formed.method, E, probes, canonical, FloatStates(np.asarray(q_states, dtype=float)),
+                               n, tolerance=tolerance)
+    return canonical, checks
+
+
 def float_canonical(formed: Formed, q_states: np.ndarray, parameters: dict | None = None) -> Canonical:
     """``a``, ``Γ^s`` and ``Q`` in float64 at the coordinates ``q_states`` (S, n),
     read off the residuals by the same probes as the exact reduction."""
     n = formed.robot.dof
     probes = _probe_set(n, np.random.default_rng(0), 0.0, float)
-    graph = formed.backend.graph(formed.residuals)
+    return _read_off(_float_residuals(formed, q_states, probes, parameters), probes, n)
+
+
+def _float_residuals(formed: Formed, q_states: np.ndarray, probes: _ProbeSet, parameters: dict | None = None,
+                     graph: dag.Graph | None = None) -> np.ndarray:
+    """Residual values ``E[γ, state, probe]`` in float64."""
+    n = formed.robot.dof
+    graph = graph or formed.backend.graph(formed.residuals)
     S, K = q_states.shape[0], probes.count
     values = {}
     for i in range(n):
@@ -501,8 +540,7 @@ def float_canonical(formed: Formed, q_states: np.ndarray, parameters: dict | Non
     defaults = {str(k): float(v) for k, v in formed.robot.parameters.items()}
     values.update({k: float(v) for k, v in {**defaults, **(parameters or {})}.items()})
     out = graph.evaluate(values, "float")
-    E = np.array([np.broadcast_to(np.asarray(o, dtype=float), (S * K,)).reshape(S, K) for o in out])
-    return _read_off(E, probes, n)
+    return np.array([np.broadcast_to(np.asarray(o, dtype=float), (S * K,)).reshape(S, K) for o in out])
 
 
 def positive_definite(name: str, numeric: Canonical) -> Check:

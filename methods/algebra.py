@@ -13,7 +13,7 @@ Counting operations
 one way for all backends, on the backend's expressions turned into one hash-consed
 expression graph (:mod:`eombench.methods.dag`): an ``n``-term sum is ``n - 1``
 adds, a ``k``-factor product ``k - 1`` multiplies (a numeric coefficient counts
-as a factor), an integer power the multiplications of repeated squaring, and
+as a factor, except ``-1``, which is a sign: ``x - y`` is one add), an integer power the multiplications of repeated squaring, and
 every ``sin``/``cos`` one call.  ``before`` counts the expressions written out
 as trees; ``after`` counts them after common-subexpression elimination, each
 distinct subexpression once.
@@ -77,6 +77,10 @@ class Backend(abc.ABC):
             for qd, qdd in zip(rates, accelerations):
                 total = total + self.diff(expr, qd) * qdd
         return total
+
+    def jacobian(self, exprs: Sequence[Scalar], variables: Sequence[Scalar]) -> list[list[Scalar]]:
+        """``J[i][j] = ∂exprs[i]/∂variables[j]`` (a backend may do this in one pass)."""
+        return [[self.diff(e, v) for v in variables] for e in exprs]
 
     @abc.abstractmethod
     def substitute(self, expr: Scalar, mapping: dict) -> Scalar:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import sympy as sp
 
 from .algebra import Backend, BackendLimitation
+from . import dag
 from .dag import map_sympy_graph
 
 
@@ -107,7 +108,168 @@ def _derivative_rule(e, d):
                      "integer powers, sin and cos")
 
 
-BACKENDS: dict[str, type[Backend]] = {"sympy": SympyBackend}
+class SymEngineBackend(Backend):
+    """SymEngine (C++): exact rationals like sympy, with its own memoized ``diff`` and ``subs``.
+
+    SymEngine has no exact trigonometric simplification, so :meth:`simplify`
+    raises :class:`BackendLimitation`.
+    """
+
+    name = "symengine"
+    exact = True
+
+    def __init__(self):
+        import symengine
+
+        self._se = symengine
+        self._constants: dict = {}
+
+    def symbols(self, prefix, n):
+        return [self._se.Symbol(f"{prefix}{k}") for k in range(1, n + 1)]
+
+    def constant(self, value):
+        key = (type(value), value)
+        found = self._constants.get(key)
+        if found is None:
+            found = self._constants[key] = self._se.sympify(value)
+        return found
+
+    def sin(self, x):
+        return self._se.sin(x)
+
+    def cos(self, x):
+        return self._se.cos(x)
+
+    def diff(self, expr, var):
+        return self._se.diff(expr, var)
+
+    def substitute(self, expr, mapping):
+        return self._se.sympify(expr).xreplace({self._se.sympify(k): self._se.sympify(v) for k, v in mapping.items()})
+
+    def is_zero(self, expr):
+        return expr == 0
+
+    def to_sympy(self, expr):
+        return dag.to_sympy(self.graph([expr]))[0]
+
+    def to_sympy_list(self, exprs):
+        return dag.to_sympy(self.graph(exprs))
+
+    def graph(self, exprs):
+        return dag.from_symengine([self._se.sympify(e) for e in exprs])
+
+
+class CasadiBackend(Backend):
+    """CasADi ``SX``: scalar expression graphs in double precision, built for speed.
+
+    Numbers are doubles (no exact rationals), and CasADi has no exact
+    simplification: :meth:`simplify` raises :class:`BackendLimitation`, and the
+    harness checks its results numerically.  Robot parameters that are sympy
+    symbols become ``SX`` symbols of the same name.
+    """
+
+    name = "casadi"
+    exact = False
+
+    def __init__(self):
+        import casadi
+
+        self._ca = casadi
+        self._symbols: dict[str, object] = {}
+        self._constants: dict = {}
+
+    def _symbol(self, name: str):
+        found = self._symbols.get(name)
+        if found is None:
+            found = self._symbols[name] = self._ca.SX.sym(name)
+        return found
+
+    def symbols(self, prefix, n):
+        return [self._symbol(f"{prefix}{k}") for k in range(1, n + 1)]
+
+    def constant(self, value):
+        key = (type(value), value)
+        found = self._constants.get(key)
+        if found is None:
+            found = self._constants[key] = self._from_sympy(value)
+        return found
+
+    def _from_sympy(self, value):
+        if isinstance(value, (int, float)):
+            return self._ca.SX(float(value))
+        expr = sp.sympify(value)
+        if expr.is_Number:
+            return self._ca.SX(float(expr))
+        ca = self._ca
+
+        def leaf(atom):
+            if atom.is_Symbol:
+                return self._symbol(atom.name)
+            if atom.is_number:
+                return ca.SX(float(atom))
+            raise ValueError(f"cannot put {atom!r} in a casadi expression")
+
+        def node(e, args):
+            if e.is_Add:
+                return sum(args[1:], args[0])
+            if e.is_Mul:
+                out = args[0]
+                for a in args[1:]:
+                    out = out * a
+                return out
+            if e.is_Pow:
+                return args[0] ** args[1]
+            if isinstance(e, sp.sin):
+                return ca.sin(args[0])
+            if isinstance(e, sp.cos):
+                return ca.cos(args[0])
+            raise ValueError(f"cannot put {type(e).__name__} ({e}) in a casadi expression")
+
+        return map_sympy_graph(expr, {}, leaf, node)
+
+    def sin(self, x):
+        return self._ca.sin(x)
+
+    def cos(self, x):
+        return self._ca.cos(x)
+
+    def diff(self, expr, var):
+        return self._ca.densify(self._ca.jacobian(self._ca.SX(expr), var))
+
+    def jacobian(self, exprs, variables):
+        ca = self._ca
+        if not exprs or not variables:
+            return [[self.zero] * len(variables) for _ in exprs]
+        J = ca.densify(ca.jacobian(ca.vertcat(*[ca.SX(e) for e in exprs]), ca.vertcat(*variables)))
+        return [[J[i, j] for j in range(len(variables))] for i in range(len(exprs))]
+
+    def time_derivative(self, expr, coordinates, rates, accelerations=None):
+        ca = self._ca
+        x, v = list(coordinates), list(rates)
+        if accelerations is not None:
+            x, v = x + list(rates), v + list(accelerations)
+        return ca.jtimes(ca.SX(expr), ca.vertcat(*x), ca.vertcat(*v))
+
+    def substitute(self, expr, mapping):
+        ca = self._ca
+        keys = [self._symbol(str(k)) if not isinstance(k, ca.SX) else k for k in mapping]
+        values = [ca.SX(v) if not isinstance(v, ca.SX) else v for v in mapping.values()]
+        return ca.substitute(ca.SX(expr), ca.vertcat(*keys), ca.vertcat(*values))
+
+    def is_zero(self, expr):
+        return bool(self._ca.SX(expr).is_zero())
+
+    def to_sympy(self, expr):
+        return dag.to_sympy(self.graph([expr]))[0]
+
+    def to_sympy_list(self, exprs):
+        return dag.to_sympy(self.graph(exprs))
+
+    def graph(self, exprs):
+        return dag.from_casadi([self._ca.SX(e) for e in exprs])
+
+
+BACKENDS: dict[str, type[Backend]] = {"sympy": SympyBackend, "symengine": SymEngineBackend, "casadi": CasadiBackend}
 
 
 def get_backend(name: str | Backend = "sympy") -> Backend:
@@ -120,4 +282,4 @@ def get_backend(name: str | Backend = "sympy") -> Backend:
         raise ValueError(f"unknown backend '{name}'; known: {', '.join(BACKENDS)}") from None
 
 
-__all__ = ["BACKENDS", "BackendLimitation", "SympyBackend", "get_backend"]
+__all__ = ["BACKENDS", "BackendLimitation", "CasadiBackend", "SymEngineBackend", "SympyBackend", "get_backend"]

@@ -228,51 +228,182 @@ def map_sympy_graph(root, memo: dict, leaf, node):
     return memo[root]
 
 
+def _from_expression_tree(exprs: Sequence, constant: Callable, kind: Callable) -> Graph:
+    """The graph of sympy-like expressions (``.args``, ``.is_Atom``, n-ary ``Add``/``Mul``):
+    ``constant(atom)`` gives a number for a non-symbol atom, ``kind(e)`` one of ADD, MUL, POW, SIN, COS."""
+    builder = GraphBuilder()
+
+    def leaf(e) -> int:
+        if e.is_Symbol:
+            return builder.node(SYM, value=e.name)
+        return builder.node(CONST, value=constant(e))
+
+    def node(e, args) -> int:
+        op = kind(e)
+        if op == POW:
+            expo = constant(e.args[1]) if e.args[1].is_Atom and not e.args[1].is_Symbol else None
+            if expo is None:
+                raise ValueError(f"cannot put the power {e} in an expression graph: the exponent is not a number")
+            return builder.node(POW, [args[0]], expo)
+        return builder.node(op, args if op in (ADD, MUL) else [args[0]])
+
+    memo: dict = {}
+    outs = [map_sympy_graph(e, memo, leaf, node) for e in exprs]
+    return builder.graph(outs)
+
+
+def _unsupported(e):
+    raise ValueError(f"cannot put {type(e).__name__} ({e}) in an expression graph; "
+                     "formed expressions may use + - * /, integer powers, sin and cos")
+
+
 def from_sympy(exprs: Sequence) -> Graph:
     """The graph of sympy expressions (each distinct subexpression once)."""
     import sympy as sp
 
-    builder = GraphBuilder()
-    memo: dict = {}
-
-    def const(x) -> int:
+    def constant(x):
         if isinstance(x, sp.Integer):
-            return builder.node(CONST, value=int(x))
+            return int(x)
         if isinstance(x, sp.Rational):
-            return builder.node(CONST, value=Fraction(int(x.p), int(x.q)))
+            return Fraction(int(x.p), int(x.q))
         if isinstance(x, sp.Float):
-            return builder.node(CONST, value=float(x))
+            return float(x)
         if x is sp.pi:
-            return builder.node(CONST, value=math.pi)
+            return math.pi
         if x is sp.E:
-            return builder.node(CONST, value=math.e)
+            return math.e
         raise ValueError(f"cannot put the number {x!r} in an expression graph")
 
-    def leaf(e) -> int:
-        return builder.node(SYM, value=e.name) if e.is_Symbol else const(e)
-
-    def node(e, args) -> int:
+    def kind(e):
         if e.is_Add:
-            return builder.node(ADD, args)
-        elif e.is_Mul:
-            return builder.node(MUL, args)
-        elif e.is_Pow:
-            expo = e.args[1]
-            if not expo.is_Integer:
-                expo_val = Fraction(int(expo.p), int(expo.q)) if expo.is_Rational else float(expo)
-            else:
-                expo_val = int(expo)
-            return builder.node(POW, [args[0]], expo_val)
-        elif isinstance(e, sp.sin):
-            return builder.node(SIN, [args[0]])
-        elif isinstance(e, sp.cos):
-            return builder.node(COS, [args[0]])
-        else:
-            raise ValueError(f"cannot put {type(e).__name__} ({e}) in an expression graph; "
-                             "formed expressions may use + - * /, integer powers, sin and cos")
+            return ADD
+        if e.is_Mul:
+            return MUL
+        if e.is_Pow:
+            return POW
+        if isinstance(e, sp.sin):
+            return SIN
+        if isinstance(e, sp.cos):
+            return COS
+        _unsupported(e)
 
-    outs = [map_sympy_graph(sp.sympify(e), memo, leaf, node) for e in exprs]
-    return builder.graph(outs)
+    return _from_expression_tree([sp.sympify(e) for e in exprs], constant, kind)
+
+
+def from_symengine(exprs: Sequence) -> Graph:
+    """The graph of symengine expressions, node for node as :func:`from_sympy` makes it."""
+    import symengine as se
+
+    def constant(x):
+        if isinstance(x, se.Integer):
+            return int(x)
+        if isinstance(x, se.Rational):
+            p, q = x.get_num_den()
+            return Fraction(int(p), int(q))
+        if isinstance(x, se.RealDouble):
+            return float(x)
+        if x == se.pi:
+            return math.pi
+        if x == se.E:
+            return math.e
+        raise ValueError(f"cannot put the number {x!r} in an expression graph")
+
+    def kind(e):
+        if e.is_Add:
+            return ADD
+        if e.is_Mul:
+            return MUL
+        if e.is_Pow:
+            return POW
+        if isinstance(e, se.sin):
+            return SIN
+        if isinstance(e, se.cos):
+            return COS
+        _unsupported(e)
+
+    return _from_expression_tree(exprs, constant, kind)
+
+
+def from_casadi(exprs: Sequence) -> Graph:
+    """The graph of casadi ``SX`` scalars, from the instructions of their ``SXFunction``.
+
+    CasADi's binary operations are written in the graph's terms, so they count
+    as in the other backends: ``a − b`` is ``a + (−1)·b``, ``a / b`` is
+    ``a · b⁻¹``, ``−a`` is ``(−1)·a``, ``2a`` (``twice``) is ``2·a``, ``a²`` is ``a**2``.
+    """
+    import casadi as ca
+
+    builder = GraphBuilder()
+    exprs = [ca.SX(e) for e in exprs]
+    if not exprs:
+        return builder.graph([])
+    out = ca.densify(ca.vertcat(*exprs))          # a structural zero is an entry too
+    inputs = ca.symvar(out)
+    f = ca.Function("graph", [ca.vertcat(*inputs)] if inputs else [], [out])
+    names = [str(v) for v in inputs]
+    minus_one = lambda: builder.node(CONST, value=-1)  # noqa: E731
+    work: dict[int, int] = {}
+    outputs = [builder.node(CONST, value=0)] * out.numel()
+    binary = {ca.OP_ADD: ADD, ca.OP_MUL: MUL}
+    for k in range(f.n_instructions()):
+        op = f.instruction_id(k)
+        i = f.instruction_input(k)
+        o = f.instruction_output(k)
+        if op == ca.OP_INPUT:
+            work[o[0]] = builder.node(SYM, value=names[i[1]])
+        elif op == ca.OP_OUTPUT:
+            outputs[o[1]] = work[i[0]]
+        elif op == ca.OP_CONST:
+            c = f.instruction_constant(k)
+            work[o[0]] = builder.node(CONST, value=int(c) if float(c).is_integer() else float(c))
+        elif op in binary:
+            work[o[0]] = builder.node(binary[op], [work[i[0]], work[i[1]]])
+        elif op == ca.OP_SUB:
+            work[o[0]] = builder.node(ADD, [work[i[0]], builder.node(MUL, [minus_one(), work[i[1]]])])
+        elif op == ca.OP_NEG:
+            work[o[0]] = builder.node(MUL, [minus_one(), work[i[0]]])
+        elif op == ca.OP_TWICE:
+            work[o[0]] = builder.node(MUL, [builder.node(CONST, value=2), work[i[0]]])
+        elif op == ca.OP_DIV:
+            work[o[0]] = builder.node(MUL, [work[i[0]], builder.node(POW, [work[i[1]]], -1)])
+        elif op == ca.OP_INV:
+            work[o[0]] = builder.node(POW, [work[i[0]]], -1)
+        elif op == ca.OP_SQ:
+            work[o[0]] = builder.node(POW, [work[i[0]]], 2)
+        elif op == ca.OP_SIN:
+            work[o[0]] = builder.node(SIN, [work[i[0]]])
+        elif op == ca.OP_COS:
+            work[o[0]] = builder.node(COS, [work[i[0]]])
+        elif op in (ca.OP_CONSTPOW, ca.OP_POW) and builder.op[work[i[1]]] == CONST:
+            work[o[0]] = builder.node(POW, [work[i[0]]], builder.value[work[i[1]]])
+        else:
+            raise ValueError(f"cannot put the casadi operation {op} in an expression graph; "
+                             "formed expressions may use + - * /, integer powers, sin and cos")
+    return builder.graph(outputs)
+
+
+def to_sympy(graph: Graph) -> list:
+    """The outputs of ``graph`` as sympy expressions (each node built once)."""
+    import sympy as sp
+
+    built: list = [None] * graph.size
+    symbols: dict = {}
+    for k, (op, a, v) in enumerate(zip(graph.op, graph.args, graph.value)):
+        if op == SYM:
+            built[k] = symbols.setdefault(v, sp.Symbol(v, real=True))
+        elif op == CONST:
+            built[k] = sp.Float(v) if isinstance(v, float) else sp.Rational(v)
+        elif op == ADD:
+            built[k] = sp.Add(*[built[c] for c in a])
+        elif op == MUL:
+            built[k] = sp.Mul(*[built[c] for c in a])
+        elif op == POW:
+            built[k] = sp.Pow(built[a[0]], sp.Rational(v) if not isinstance(v, float) else sp.Float(v))
+        elif op == SIN:
+            built[k] = sp.sin(built[a[0]])
+        else:
+            built[k] = sp.cos(built[a[0]])
+    return [built[o] for o in graph.outputs]
 
 
 # ---------------------------------------------------------------------------
@@ -282,8 +413,11 @@ def from_sympy(exprs: Sequence) -> Graph:
 
 def _node_cost(graph: Graph, k: int) -> int:
     op, a = graph.op[k], graph.args[k]
-    if op in (ADD, MUL):
+    if op == ADD:
         return len(a) - 1
+    if op == MUL:   # a factor −1 is a sign: −x is free, x − y one add
+        signs = sum(1 for c in a if graph.op[c] == CONST and graph.value[c] == -1)
+        return max(0, len(a) - 1 - signs)
     if op == POW:
         n = graph.value[k]
         if isinstance(n, int):
@@ -302,7 +436,8 @@ def count_operations(graph: Graph) -> tuple[int, int]:
     ``before_cse`` counts the expressions written out as trees (a shared
     subexpression counted every time it is used); ``after_cse`` counts each
     distinct subexpression once.  An ``n``-term sum costs ``n − 1`` adds, a
-    ``k``-factor product ``k − 1`` multiplies, ``x**n`` the multiplications of
+    ``k``-factor product ``k − 1`` multiplies (a factor −1 is a sign and free, so
+    ``x − y`` is one add), ``x**n`` the multiplications of
     repeated squaring (plus one division if ``n < 0``), ``sin``/``cos`` one call.
     """
     tree = [0] * graph.size
@@ -337,7 +472,7 @@ def rational_angle(t) -> tuple:
 
 
 __all__ = ["ADD", "COS", "CONST", "Graph", "GraphBuilder", "MUL", "NotExact", "POW", "SIN", "SYM",
-           "count_operations", "from_sympy", "rational_angle"]
+           "count_operations", "from_casadi", "from_symengine", "from_sympy", "rational_angle", "to_sympy"]
 
 
 def to_program(graph: Graph, output_names: Sequence[str], *, shared_only: bool = True) -> list[str]:

@@ -440,8 +440,8 @@ x, y, z, q = sp.symbols("x y z q", real=True)
     ([sp.sin(x) * y, sp.sin(x) + y], (4, 3)),
     # repeated squaring: x⁵ = x·(x²)², x⁸ = ((x²)²)², x⁷ = x·x²·(x²)²; x⁻² one square and one division
     ([x ** 5], (3, 3)), ([x ** 8], (3, 3)), ([x ** 7], (4, 4)), ([x ** -2], (2, 2)), ([1 / x], (1, 1)),
-    # x − y is x + (−1)·y: a numeric coefficient is a factor
-    ([x - y], (2, 2)),
+    # x − y is x + (−1)·y: a numeric coefficient is a factor, but −1 is a sign; 2x − y is one of each
+    ([x - y], (1, 1)), ([-x], (0, 0)), ([2 * x - y], (2, 2)),
     ([x], (0, 0)), ([sp.Integer(3)], (0, 0)),
 ])
 def test_operation_counts_by_hand(exprs, counts):

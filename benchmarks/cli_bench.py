@@ -1,0 +1,379 @@
+"""Verbs of the formation benchmark: ``bench`` and ``scale``."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import time
+from typing import Annotated
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from .cli import CommandLineError, JsonOption, app, print_json, stdout_console
+
+DEFAULT_OUT = "results"
+
+
+def _names(text: str | None, option: str, known: list[str], default: list[str]) -> list[str]:
+    if text is None:
+        return default
+    names = list(dict.fromkeys(t.strip() for t in text.split(",") if t.strip()))
+    if not names:
+        raise CommandLineError(f"{option} is empty; give names separated by commas (known: {', '.join(known)})")
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise CommandLineError(f"{option}: unknown name{'s' if len(unknown) > 1 else ''} "
+                               f"{', '.join(repr(u) for u in unknown)}; known: {', '.join(known)}")
+    return names
+
+
+def _methods(text: str | None) -> list[str]:
+    from eombench.methods.registry import method_names
+
+    from .peers import PEERS
+
+    known = method_names() + list(PEERS)
+    return _names(text, "--methods", known, known)
+
+
+def _backends(text: str | None) -> list[str]:
+    from eombench.methods.backends import BACKENDS
+
+    return _names(text, "--backends", list(BACKENDS), list(BACKENDS))
+
+
+def _robots(text: str) -> list[str]:
+    from eombench.robots.catalogue import get_robot
+
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    if not names:
+        raise CommandLineError("--robots is empty; give robots separated by commas, e.g. planar_2r,iiwa")
+    for name in names:
+        get_robot(name)       # a ModelError names the robot and the known ones (exit 2)
+    return list(dict.fromkeys(names))
+
+
+_RANGE = re.compile(r"^\s*(\d+)\s*(?:\.\.\s*(\d+)\s*(?::\s*(\d+)\s*)?)?$")
+
+
+def parse_sizes(text: str) -> list[int]:
+    """``1..30``, ``1..30:2`` (step), ``5``, or a comma list of these, e.g. ``1..10,15,20``."""
+    sizes: list[int] = []
+    for part in text.split(","):
+        m = _RANGE.match(part)
+        if not m:
+            raise CommandLineError(f"--n {text!r} does not parse; give a range A..B (e.g. 1..30), A..B:STEP, "
+                                   "or numbers separated by commas (e.g. 2,4,8)")
+        low = int(m.group(1))
+        high = int(m.group(2)) if m.group(2) else low
+        step = int(m.group(3)) if m.group(3) else 1
+        if low < 1 or high < low or step < 1:
+            raise CommandLineError(f"--n {text!r}: a range A..B needs 1 <= A <= B and a step of at least 1")
+        sizes.extend(range(low, high + 1, step))
+    return sorted(set(sizes))
+
+
+def _positive(value: float, option: str) -> None:
+    if not (math.isfinite(value) and value > 0):
+        raise CommandLineError(f"{option} must be a positive number, got {value:g}")
+
+
+class _Executor:
+    """Threads of this process, or the concurrent.futures executor of a dask.distributed client."""
+
+    def __init__(self, jobs: int | None, dask: str | None):
+        self.client = None
+        if dask:
+            try:
+                from distributed import Client
+
+                self.client = Client(dask, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as error:
+                raise CommandLineError(f"--dask {dask}: cannot reach the dask scheduler ({error}); "
+                                       "give the address of a running scheduler, e.g. tcp://host:8786") from None
+            self.executor = self.client.get_executor(pure=False)
+            self.jobs = jobs or max(1, sum(self.client.nthreads().values()))
+        else:
+            import concurrent.futures as cf
+
+            self.jobs = jobs or (os.cpu_count() or 1)
+            self.executor = cf.ThreadPoolExecutor(self.jobs, thread_name_prefix="eombench-cell")
+
+    def close(self) -> None:
+        self.executor.shutdown(wait=True)
+        if self.client is not None:
+            self.client.close()
+
+
+class _Progress:
+    """Rich progress on stderr: cells done / total, the running cells, elapsed time."""
+
+    def __init__(self, quiet: bool):
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+        self.console = Console(stderr=True)
+        self.quiet = quiet or not self.console.is_terminal
+        self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                                 TimeElapsedColumn(), console=self.console, disable=self.quiet)
+        self.task = None
+        self.running: list[str] = []
+        self.start = time.perf_counter()
+
+    def __enter__(self):
+        self.progress.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        self.progress.__exit__(*exc)
+
+    def _describe(self) -> str:
+        return "running " + "; ".join(self.running) if self.running else "waiting"
+
+    def __call__(self, event: str, info: dict) -> None:
+        if event == "start":
+            self.task = self.progress.add_task("starting", total=info["total"], completed=info["already"])
+            if info["already"]:
+                self._line(f"resuming: {info['already']} of {info['total']} cells are in the store already")
+        elif event == "reference":
+            r = info["result"]
+            self._line(f"reference for {info['robot']}: {r.get('status')}"
+                       + (f" ({r.get('error')})" if r.get("status") != "ok" else ""))
+        elif event == "started":
+            self.running.append(info["cell"].label())
+            self.progress.update(self.task, description=self._describe())
+        elif event == "finished":
+            label = info["cell"].label()
+            if label in self.running:
+                self.running.remove(label)
+            row = info["row"]
+            self.progress.update(self.task, advance=1, description=self._describe())
+            if self.quiet:
+                seconds = row.get("canonical_s") if row.get("canonical_s") is not None else row.get("equations_s")
+                extra = f"{seconds:.3g} s" if seconds is not None else (row.get("error") or "")
+                self._line(f"[{time.perf_counter() - self.start:7.1f} s] {label}: {row['status']} {extra}")
+
+    def _line(self, text: str) -> None:
+        self.console.print(escape(text), highlight=False)
+
+
+def _run(plan, out: str, jobs: int | None, dask: str | None, quiet: bool):
+    from .bench import Runner
+    from .store import Store, load
+
+    with Store(out) as store:            # an unwritable --out fails here, before any work
+        executor = _Executor(jobs, dask)
+        try:
+            with _Progress(quiet) as progress:
+                written = Runner(plan, store, executor.executor, executor.jobs, progress).run()
+        finally:
+            executor.close()
+        frame = load(store.path)
+    keys = {c.key for c in plan.cells}
+    frame = frame[[k in keys for k in zip(frame.robot, frame.method, frame.backend, frame.repetition)]]
+    return frame, written, store.path
+
+
+def _failures(written: list[dict]) -> list[str]:
+    out = []
+    for r in written:
+        where = f"{r['robot']} · {r['method']} · {r['backend']} · #{r['repetition']}"
+        if r["status"] == "error":
+            out.append(f"{where}: error: {r.get('error')}")
+        elif r.get("equivalent") is False:
+            out.append(f"{where}: not equivalent: {r.get('check')}")
+    return out
+
+
+def _fmt(x, spec=".3g", none="–") -> str:
+    if x is None or (isinstance(x, float) and not math.isfinite(x)):
+        return none
+    return format(x, spec)
+
+
+def _ops(x) -> str:
+    return _fmt(x, ",.0f")
+
+
+def _verdict(value) -> str:
+    return {True: "[green]yes[/green]", False: "[red]NO[/red]"}.get(value, "–")
+
+
+def print_bench_summary(table, console, store_path) -> None:
+    from .bench import formation_seconds
+
+    for robot, g in table.groupby("robot", sort=False):
+        out = Table(title=f"{escape(robot)} ({int(g.dof.iloc[0]) if g.dof.notna().any() else '?'} DoF): "
+                          "formation of the canonical form (10.9), median over repetitions",
+                    title_justify="left")
+        for column, justify in (("method", "left"), ("backend", "left"), ("status", "left"), ("equations s", "right"),
+                                ("a, Γ, Q s", "right"), ("peak MB", "right"), ("ops a,Γ,Q", "right"),
+                                ("ops a,Γ,Q CSE", "right"), ("ops τ CSE", "right"), ("equivalent", "left")):
+            out.add_column(column, justify=justify)
+        g = g.assign(_rank=g.apply(formation_seconds, axis=1)).sort_values("_rank", na_position="last")
+        for _, r in g.iterrows():
+            status = r.status if r.status == "ok" else f"[yellow]{escape(r.status)}[/yellow]"
+            out.add_row(r.method, r.backend, status, _fmt(r.equations_s), _fmt(r.canonical_s), _fmt(r.peak_rss_mb, ".0f"),
+                        _ops(r.ops_before_cse), _ops(r.ops_after_cse), _ops(r.ops_equations_after_cse),
+                        _verdict(r.equivalent))
+        console.print(out)
+        ours = g[(~g.method.str.startswith("sympy_")) & (g.status == "ok") & g.canonical_s.notna()]
+        kane = g[(g.method == "sympy_kane") & (g.status == "ok")]
+        if len(ours) and len(kane):
+            best = ours.sort_values("canonical_s").iloc[0]
+            ratio = kane.equations_s.iloc[0] / best.canonical_s
+            console.print(f"fastest full canonical form: {best.method} on {best.backend}, {best.canonical_s:.3g} s — "
+                          f"{ratio:,.0f}× faster than sympy_kane's mass matrix and forcing ({kane.equations_s.iloc[0]:.3g} s)")
+    console.print(f"store: {store_path} (JSON lines; pandas.read_json(path, lines=True))")
+
+
+def print_scale_summary(table, console, store_path, n_min: int) -> None:
+    out = Table(title="Growth with the number of joints N (random chains); time of the full canonical form "
+                      "(peers: M and forcing)", title_justify="left",
+                caption=f"exponents k of t ≈ c·N^k and ops ≈ c·N^k, least squares over N ≥ {n_min}",
+                caption_justify="left")
+    for column, justify in (("method", "left"), ("backend", "left"), ("largest N", "right"), ("s at largest N", "right"),
+                            ("slowest cell s", "right"), ("time exponent", "right"), ("size exponent", "right"),
+                            ("equivalent", "left"), ("stopped", "left")):
+        out.add_column(column, justify=justify)
+    for _, r in table.sort_values(["time_exponent"], na_position="last").iterrows():
+        out.add_row(r.method, r.backend, _fmt(r.n_max, "d"), _fmt(r.seconds_at_n_max), _fmt(r.slowest_cell_s),
+                    _fmt(r.time_exponent, ".2f"), _fmt(r.size_exponent, ".2f"), _verdict(r.equivalent),
+                    escape(r.stopped or ""))
+    console.print(out)
+    console.print(f"store: {store_path} (JSON lines; pandas.read_json(path, lines=True))")
+
+
+MethodsOption = Annotated[str | None, typer.Option("--methods", metavar="LIST", show_default=False,
+                                                   help="Methods and peers, comma-separated (default: all four "
+                                                        "methods and the peers sympy_kane, sympy_lagrange).")]
+BackendsOption = Annotated[str | None, typer.Option("--backends", metavar="LIST", show_default=False,
+                                                    help="Symbolic backends, comma-separated (default: sympy, "
+                                                         "symengine, casadi). Peers run on sympy only.")]
+RepeatOption = Annotated[int, typer.Option("--repeat", metavar="R", help="Repetitions of each cell.")]
+MemoryOption = Annotated[float, typer.Option("--memory", metavar="MB",
+                                             help="Resident-memory limit of one cell, in MB.")]
+JobsOption = Annotated[int | None, typer.Option("--jobs", "-j", metavar="J", show_default=False,
+                                                help="Cells run at once (default: one per CPU core; with --dask, "
+                                                     "the cluster's threads). Use 1 for the quietest timings.")]
+OutOption = Annotated[str, typer.Option("--out", metavar="DIR",
+                                        help="Output folder; its results.jsonl gains one row per cell.")]
+DaskOption = Annotated[str | None, typer.Option("--dask", metavar="ADDRESS", show_default=False,
+                                                help="Send the cells to this dask.distributed scheduler "
+                                                     "(e.g. tcp://host:8786) instead of running them here.")]
+ForceOption = Annotated[bool, typer.Option("--force", help="Run cells the store has already (new rows are added).")]
+QuietOption = Annotated[bool, typer.Option("--quiet", "-q", help="One line per finished cell instead of a live "
+                                                               "display (the default when stderr is not a terminal).")]
+TolOption = Annotated[float, typer.Option("--tol", metavar="TOL",
+                                          help="Largest relative difference from the reference still equivalent.")]
+
+
+def _check_common(repeat, timeout, memory, jobs, tol):
+    if repeat < 1:
+        raise CommandLineError(f"--repeat must be at least 1, got {repeat}")
+    _positive(timeout, "--timeout")
+    _positive(memory, "--memory")
+    if jobs is not None and jobs < 1:
+        raise CommandLineError(f"--jobs must be at least 1, got {jobs}")
+    if not (math.isfinite(tol) and tol >= 0):
+        raise CommandLineError(f"--tol must be a finite non-negative number, got {tol:g}")
+
+
+def _finish(frame, written, json_output, printer):
+    failures = _failures(written)
+    if json_output:
+        print_json({"rows": len(frame), "failures": failures, "summary": printer(None)})
+    else:
+        console = stdout_console()
+        if not console.is_terminal:
+            console = Console(highlight=False, width=170)     # tables in files and pipes are not cut at 80
+        printer(console)
+        for f in failures:
+            console.print(f"[red]{escape(f)}[/red]")
+    if failures:
+        raise typer.Exit(1)
+
+
+@app.command("bench")
+def bench_command(
+    robots: Annotated[str, typer.Option("--robots", metavar="LIST",
+                                        help="Robots, comma-separated: catalogue names, chain:N[:SEED], files.")]
+    = "planar_2r,puma560,iiwa",
+    methods: MethodsOption = None,
+    backends: BackendsOption = None,
+    repeat: RepeatOption = 3,
+    timeout: Annotated[float, typer.Option("--timeout", metavar="S", help="Time limit of one cell, in seconds.")] = 300,
+    memory: MemoryOption = 8000,
+    jobs: JobsOption = None,
+    out: OutOption = DEFAULT_OUT,
+    dask: DaskOption = None,
+    force: ForceOption = False,
+    tol: TolOption = 1e-8,
+    quiet: QuietOption = False,
+    json_output: JsonOption = False,
+) -> None:
+    """Time the formation of (10.9) for robots × methods × backends, with the peers, each cell in a fresh process.
+
+    Every finished cell is one row of DIR/results.jsonl (written atomically); a rerun runs only the cells missing
+    from it. The summary gives medians over the repetitions. Exit 1 if a cell errs or is not equivalent to the
+    reference (newton_euler on sympy); timeouts and memory kills are results, not failures.
+    """
+    from .bench import bench_plan, summary
+
+    _check_common(repeat, timeout, memory, jobs, tol)
+    plan = bench_plan(_robots(robots), _methods(methods), _backends(backends), repeat, timeout=timeout,
+                      memory_mb=memory, tol=tol, force=force)
+    frame, written, path = _run(plan, out, jobs, dask, quiet or json_output)
+    table = summary(frame)
+
+    def printer(console):
+        if console is None:
+            return table.to_dict(orient="records")
+        print_bench_summary(table, console, path)
+
+    _finish(frame, written, json_output, printer)
+
+
+@app.command("scale")
+def scale_command(
+    family: Annotated[str, typer.Option("--family", metavar="FAMILY",
+                                        help="Robot family: chain (random N-link chains, chain:N).")] = "chain",
+    n: Annotated[str, typer.Option("--n", metavar="RANGE", help="Sizes: A..B, A..B:STEP, or a comma list.")] = "1..30",
+    methods: MethodsOption = None,
+    backends: BackendsOption = None,
+    repeat: RepeatOption = 1,
+    timeout: Annotated[float, typer.Option("--timeout", metavar="S", help="Time limit of one cell, in seconds.")] = 60,
+    memory: MemoryOption = 8000,
+    jobs: JobsOption = None,
+    out: OutOption = DEFAULT_OUT,
+    dask: DaskOption = None,
+    force: ForceOption = False,
+    tol: TolOption = 1e-8,
+    quiet: QuietOption = False,
+    json_output: JsonOption = False,
+) -> None:
+    """How formation cost grows with the number of joints: cells over N for each (method, backend).
+
+    Once a (method, backend) is killed for time or memory at some N, its larger N are recorded as skipped. The
+    summary fits the growth exponent of formation time and of expression size (operations after CSE).
+    """
+    from .bench import scale_plan, scale_summary
+
+    if family != "chain":
+        raise CommandLineError(f"--family {family!r} is not known; known: chain")
+    sizes = parse_sizes(n)
+    _check_common(repeat, timeout, memory, jobs, tol)
+    plan = scale_plan(family, sizes, _methods(methods), _backends(backends), repeat, timeout=timeout,
+                      memory_mb=memory, tol=tol, force=force)
+    frame, written, path = _run(plan, out, jobs, dask, quiet or json_output)
+    table = scale_summary(frame)
+
+    def printer(console):
+        if console is None:
+            return table.to_dict(orient="records")
+        print_scale_summary(table, console, path, 3)
+
+    _finish(frame, written, json_output, printer)
