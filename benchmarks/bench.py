@@ -46,6 +46,7 @@ REFERENCE = ("newton_euler", "sympy")
 STATUSES = ("ok", "timeout", "memory", "error", "skipped")
 KILLED = ("timeout", "memory")
 DEFAULT_TOL = 1e-8
+REFERENCE_TIMEOUT = 600.0   # the reference is formed once per robot, whatever the cells' limit
 
 
 @dataclass(frozen=True)
@@ -98,6 +99,7 @@ def execute(spec: dict, timeout: float, memory_mb: float) -> dict:
     from .cell import RESULT_MARKER
 
     start = time.perf_counter()
+    spec = {**spec, "parent": os.getpid()}
     proc = subprocess.Popen([sys.executable, "-m", "eombench.benchmarks.cell"], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     proc.stdin.write(json.dumps(spec))
@@ -252,7 +254,8 @@ class Runner:
                 "repetition": cell.repetition}
 
     def _submit(self, cell: Cell, kind: str = "cell") -> cf.Future:
-        return self.executor.submit(execute, self._spec(cell, kind), self.plan.timeout, self.plan.memory_mb)
+        timeout = self.plan.timeout if kind == "cell" else max(self.plan.timeout, REFERENCE_TIMEOUT)
+        return self.executor.submit(execute, self._spec(cell, kind), timeout, self.plan.memory_mb)
 
     def _ensure_references(self, robots: Iterable[str]) -> None:
         folder = self.store.folder / "references"

@@ -240,6 +240,8 @@ def _set_parent_death_signal() -> None:
 def main() -> int:
     _set_parent_death_signal()
     spec = json.loads(sys.stdin.read())
+    if spec.get("parent") and os.getppid() != spec["parent"]:
+        return 1                                    # the parent died before the signal was armed
     result: dict = {}
     try:
         result = run_reference(spec) if spec.get("kind") == "reference" else run_cell(spec)

@@ -91,7 +91,7 @@ class _Executor:
             try:
                 from distributed import Client
 
-                self.client = Client(dask, timeout="10s")
+                self.client = Client(dask, timeout="5s")
             except (OSError, TimeoutError, ValueError) as error:
                 raise CommandLineError(f"--dask {dask}: cannot reach the dask scheduler ({error}); "
                                        "give the address of a running scheduler, e.g. tcp://host:8786") from None
