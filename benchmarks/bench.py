@@ -181,10 +181,49 @@ def compare_values(values: dict, reference: dict) -> tuple[float, str]:
     return worst, where
 
 
+def engine_terms(values: dict, qd) -> dict:
+    """``M = aᵀ``, ``h = Σ Γ^s q̇ q̇`` and ``g = −Q`` at each state, to set beside an engine's."""
+    a, gamma, Q = (np.asarray(values[k], dtype=float) for k in ("a", "gamma", "Q"))
+    qd = np.asarray(qd, dtype=float)
+    return {"M": np.transpose(a, (0, 2, 1)), "h": np.einsum("sabg,sa,sb->sg", gamma, qd, qd), "g": -Q}
+
+
+FINGERPRINT_SEED = 11
+
+
+def fingerprint(values: dict, qd) -> list[float]:
+    """A short projection of a result, the same for every cell of a robot, to compare any two cells
+    (reports' method × method matrix): at each state ``a·w``, ``h(q̇)`` and ``Q``."""
+    terms = engine_terms(values, qd)
+    n = terms["g"].shape[1]
+    w = np.random.default_rng(FINGERPRINT_SEED).uniform(0.5, 1.5, n)
+    return np.concatenate([terms["M"] @ w, terms["h"], -terms["g"]], axis=1).ravel().tolist()
+
+
+def versus_engines(values: dict, reference: dict) -> dict:
+    """``vs_<engine>``: largest relative difference of ``M``, ``h``, ``g`` from each engine."""
+    from .compare import relative_difference
+
+    if not reference.get("engines"):
+        return {}
+    ours = engine_terms(values, reference["qd"])
+    return {f"vs_{name}": max(relative_difference(ours[k], np.asarray(theirs[k], dtype=float)) for k in ("M", "h", "g"))
+            for name, theirs in reference["engines"].items()}
+
+
 def judge(result: dict, reference: dict | None, tol: float) -> dict:
-    """The row's check fields: ``equivalent``, ``max_rel_error``, ``check`` (what failed, by entry)."""
+    """The row's check fields: ``equivalent``, ``max_rel_error``, ``check`` (what failed, by entry),
+    and beside them ``vs_<engine>`` and the ``fingerprint`` (not part of the verdict)."""
     if result.get("status") != "ok":
         return {"equivalent": None, "max_rel_error": None, "check": ""}
+    extra = {}
+    values = result.get("values", {}).get("residuals")
+    if values is not None and reference is not None and reference.get("status") == "ok" and "qd" in reference:
+        extra = {**versus_engines(values, reference), "fingerprint": fingerprint(values, reference["qd"])}
+    return {**_verdict(result, reference, tol), **extra}
+
+
+def _verdict(result: dict, reference: dict | None, tol: float) -> dict:
     if not result.get("reduced", False):
         return {"equivalent": False, "max_rel_error": None,
                 "check": f"does not reduce to form (10.9): {result.get('check', '')}"}
@@ -207,18 +246,19 @@ def judge(result: dict, reference: dict | None, tol: float) -> dict:
 # ---------------------------------------------------------------------------
 
 
-ROW_FIELDS = ("dof", "equations_s", "canonical_s", "peak_rss_mb", "wall_s", "ops_before_cse", "ops_after_cse",
+ROW_FIELDS = ("source_hash", "dof", "equations_s", "canonical_s", "peak_rss_mb", "wall_s", "ops_before_cse", "ops_after_cse",
               "ops_equations_before_cse", "ops_equations_after_cse", "ops_a_after_cse", "ops_gamma_after_cse",
               "ops_Q_after_cse", "error")
 
 
-def make_row(plan: Plan, cell: Cell, result: dict, verdict: dict, dof: int) -> dict:
+def make_row(plan: Plan, cell: Cell, result: dict, verdict: dict, dof: int, source_hash: str = "") -> dict:
     row = {"robot": cell.robot, "method": cell.method, "backend": cell.backend, "repetition": cell.repetition,
            "kind": plan.kind, "status": result.get("status", "error"), "run_id": plan.run_id,
            "timeout_s": plan.timeout, "memory_limit_mb": plan.memory_mb, "tol": plan.tol,
            "peer": cell.method.startswith("sympy_")}
     for name in ROW_FIELDS:
         row[name] = result.get(name)
+    row["source_hash"] = row["source_hash"] or source_hash
     row["dof"] = row["dof"] if row["dof"] is not None else dof
     row.update(verdict)
     row["finished"] = result.get("finished") or datetime.now(timezone.utc).isoformat(timespec="seconds")
@@ -247,6 +287,7 @@ class Runner:
         self.plan, self.store, self.executor, self.jobs = plan, store, executor, max(1, jobs)
         self.progress = progress or (lambda event, info: None)
         self.references: dict[str, dict] = {}
+        self.source_hashes: dict[str, str] = {}
         self.dofs: dict[str, int] = {}
 
     def _spec(self, cell: Cell, kind: str = "cell") -> dict:
@@ -284,6 +325,11 @@ class Runner:
     def run(self) -> list[dict]:
         """Run every missing cell; return the rows written by this run."""
         done = {} if self.plan.force else self.store.done()
+        from .cell import source_hash
+
+        self.source_hashes = current = {m: source_hash(m) for m in dict.fromkeys(c.method for c in self.plan.cells)}
+        stale = {k for k, r in done.items() if r.get("source_hash") and r["source_hash"] != current.get(k[1])}
+        done = {k: r for k, r in done.items() if k not in stale}
         groups = [list(g) for g in self.plan.groups]
         total = sum(len(g) for g in groups)
         written: list[dict] = []
@@ -304,7 +350,8 @@ class Runner:
                     rest.append(cell)
             if rest:
                 pending.append(rest)
-        self.progress("start", {"total": total, "already": already + len(written), "run_id": self.plan.run_id})
+        self.progress("start", {"total": total, "already": already + len(written), "run_id": self.plan.run_id,
+                                "stale": len(stale & {c.key for c in self.plan.cells})})
         needed = list(dict.fromkeys(c.robot for g in pending for c in g))
         if needed:
             self._ensure_references(needed)
@@ -330,7 +377,8 @@ class Runner:
                     result = {"status": "error", "error": f"the worker failed: {type(error).__name__}: {error}"}
                 reference = self.references.get(cell.robot)
                 verdict = judge(result, reference, self.plan.tol)
-                row = make_row(self.plan, cell, result, verdict, self._dof(cell.robot))
+                row = make_row(self.plan, cell, result, verdict, self._dof(cell.robot),
+                               self.source_hashes.get(cell.method, ""))
                 self.store.append(row)
                 written.append(row)
                 self.progress("finished", {"cell": cell, "row": row})
@@ -352,7 +400,8 @@ class Runner:
         row = make_row(self.plan, cell, {"status": "skipped",
                                          "error": f"not run: {cause['robot']} was killed ({cause['status']}) "
                                                   f"in the same group"},
-                       {"equivalent": None, "max_rel_error": None, "check": ""}, self._dof(cell.robot))
+                       {"equivalent": None, "max_rel_error": None, "check": ""}, self._dof(cell.robot),
+                       self.source_hashes.get(cell.method, ""))
         self.store.append(row)
         self.progress("finished", {"cell": cell, "row": row})
         return row
@@ -429,10 +478,9 @@ def summary(frame):
     return pd.DataFrame(rows)
 
 
-def formation_seconds(row) -> float:
-    """The time a row is ranked by: the full canonical form, or for a peer its M and forcing."""
-    value = row["canonical_s"]
-    return row["equations_s"] if value is None or not np.isfinite(value) else value
+def formation_seconds(frame):
+    """The time rows are ranked by: the full canonical form, or for a peer its ``M`` and forcing."""
+    return frame["canonical_s"].where(frame["canonical_s"].notna(), frame["equations_s"])
 
 
 def fit_exponent(n: Iterable[float], y: Iterable[float], n_min: int = 3) -> float:
@@ -453,7 +501,7 @@ def scale_summary(frame, n_min: int = 3):
     rows = []
     for (method, backend), g in table.groupby(["method", "backend"], sort=False):
         ok = g[g.status == "ok"].sort_values("dof")
-        seconds = ok.apply(formation_seconds, axis=1) if len(ok) else pd.Series(dtype=float)
+        seconds = formation_seconds(ok)
         stop = g[g.status != "ok"].sort_values("dof")
         first_bad = stop.iloc[0] if len(stop) else None
         rows.append({

@@ -20,9 +20,10 @@ What a cell does, for ``(robot, method, backend, repetition)``:
    and those of step 2 are sent back for the parent to compare with the
    reference method.
 
-A ``reference`` spec forms the reference method and sends its values (and
-Pinocchio's ``M``, Christoffel ``C`` and ``g`` at the same states, as a
-sanity check of the reference itself).
+A ``reference`` spec forms the reference method and sends its values, and
+each engine's (Pinocchio, MuJoCo, PyBullet) ``M``, ``h = C(q, q̇) q̇`` and
+``g`` at the same states, so that the parent can compare every cell with the
+engines too.
 """
 
 from __future__ import annotations
@@ -65,6 +66,36 @@ def environment() -> dict:
         "numpy_version": version("numpy"),
         "commit": _commit(),
     }
+
+
+# The files whose code decides a cell's result, besides the method's own file (asv's habit: results of
+# edited code never pass for results of the current code).
+_SHARED_SOURCES = ("methods/algebra.py", "methods/backends.py", "methods/base.py", "methods/dag.py",
+                   "methods/kinematics.py", "benchmarks/canonical.py", "benchmarks/cell.py", "benchmarks/reduction.py")
+
+
+def source_hash(method: str) -> str:
+    """A short hash of the source code that forms and checks ``method``'s cells."""
+    import hashlib
+    import inspect
+
+    from .peers import PEERS
+
+    if method in PEERS:
+        own = inspect.getsourcefile(PEERS[method])
+    else:
+        from eombench.methods.registry import get_method
+
+        own = inspect.getsourcefile(type(get_method(method)))
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    digest = hashlib.sha256()
+    for path in (own, *(os.path.join(root, p) for p in _SHARED_SOURCES)):
+        try:
+            with open(path, "rb") as f:
+                digest.update(f.read())
+        except OSError:
+            digest.update(path.encode())
+    return digest.hexdigest()[:12]
 
 
 def _cpu_model() -> str:
@@ -188,14 +219,12 @@ def _evaluate_form(form, q_states):
 
 
 def run_reference(spec: dict) -> dict:
-    """The reference method's values at the check states, and Pinocchio's at the same states."""
+    """The reference method's values at the check states, and the engines' at the same states."""
     import numpy as np
 
     from eombench.robots.catalogue import get_robot
 
     from . import reduction
-    from .compare import relative_difference
-
     robot = get_robot(spec["robot"]).numeric()
     formed = _formation(spec["method"]).form(robot, spec["backend"])
     n = robot.dof
@@ -204,26 +233,26 @@ def run_reference(spec: dict) -> dict:
     failed = [c for c in checks if not c.ok]
     out = {"dof": n, "values": _values(values), "reduced": not failed,
            "check": f"{failed[0].name}: {failed[0].detail}" if failed else ""}
-    try:
-        from .engines import get_engine
+    out["qd"] = _check_rates(robot, STATES).tolist()
+    out["engines"], out["engine_errors"] = {}, {}
+    from .engines import ENGINES, get_engine
 
-        engine = get_engine("pinocchio")(robot)
-        worst = 0.0
+    for name in ENGINES:                     # M, h = C(q, q̇) q̇ and g of each engine at the check states
         try:
-            for s, q in enumerate(q_states):
-                M = engine.evaluate(q, np.zeros(n)).M
-                g = engine.evaluate(q, np.zeros(n)).g
-                worst = max(worst, relative_difference(values.a[s].T, M), relative_difference(-values.Q[s], g))
-                for be in range(n):
-                    C = engine.evaluate(q, np.eye(n)[be]).C
-                    if C is not None:       # C_γα = Γ_αβ,γ at q̇ = e_β
-                        worst = max(worst, relative_difference(values.gamma[s][:, be, :].T, C))
-        finally:
-            engine.close()
-        out["pinocchio_max_rel_error"] = worst
-    except Exception as error:  # noqa: BLE001 - the sanity check is optional
-        out["pinocchio_error"] = f"{type(error).__name__}: {error}"
+            with get_engine(name)(robot) as engine:
+                results = [engine.evaluate(q, qd) for q, qd in zip(q_states, out["qd"])]
+            out["engines"][name] = {"M": [r.M.tolist() for r in results], "h": [r.h.tolist() for r in results],
+                                    "g": [r.g.tolist() for r in results]}
+        except Exception as error:  # noqa: BLE001 - an engine that cannot take the robot is reported, not fatal
+            out["engine_errors"][name] = f"{type(error).__name__}: {error}"
     return out
+
+
+def _check_rates(robot, count: int):
+    """Seeded joint rates ``q̇`` of the check states (for ``h = C q̇`` against the engines)."""
+    import numpy as np
+
+    return np.random.default_rng(STATE_SEED + 1).uniform(-1.5, 1.5, (count, robot.dof))
 
 
 def _set_parent_death_signal() -> None:
@@ -246,6 +275,7 @@ def main() -> int:
     try:
         result = run_reference(spec) if spec.get("kind") == "reference" else run_cell(spec)
         result["status"] = "ok"
+        result["source_hash"] = source_hash(spec["method"])
     except MemoryError:
         result = {"status": "memory", "error": "MemoryError in the cell"}
     except Exception as error:  # noqa: BLE001 - the cell's error is its result

@@ -34,7 +34,8 @@ from rich.table import Table
 
 from eombench.robots.model import ModelError
 
-VERB_MODULES: tuple[str, ...] = ("eombench.benchmarks.cli_methods", "eombench.benchmarks.cli_bench")
+VERB_MODULES: tuple[str, ...] = ("eombench.benchmarks.cli_methods", "eombench.benchmarks.cli_bench",
+                                 "eombench.reports.cli_reports")
 """Modules that add verbs to :data:`app` when imported (e.g. ``"eombench.benchmarks.cli_methods"``)."""
 
 

@@ -138,10 +138,22 @@ class _Progress:
             self.task = self.progress.add_task("starting", total=info["total"], completed=info["already"])
             if info["already"]:
                 self._line(f"resuming: {info['already']} of {info['total']} cells are in the store already")
+            if info.get("stale"):
+                self._line(f"{info['stale']} cells in the store were formed by other code (their source hash "
+                           "differs) and run again")
         elif event == "reference":
+            from .bench import REFERENCE, versus_engines
+
             r = info["result"]
-            self._line(f"reference for {info['robot']}: {r.get('status')}"
-                       + (f" ({r.get('error')})" if r.get("status") != "ok" else ""))
+            text = f"reference ({REFERENCE[0]} on {REFERENCE[1]}) for {info['robot']}: {r.get('status')}"
+            if r.get("status") == "ok":
+                differences = versus_engines(r["values"], r)
+                text += "; largest relative difference from " + ", ".join(
+                    f"{k[3:]} {v:.1e}" for k, v in differences.items())
+                text += "".join(f"; {k} unavailable: {v}" for k, v in r.get("engine_errors", {}).items())
+            else:
+                text += f" ({r.get('error')})"
+            self._line(text)
         elif event == "started":
             self.running.append(info["cell"].label())
             self.progress.update(self.task, description=self._describe())
@@ -213,7 +225,7 @@ def print_bench_summary(table, console, store_path) -> None:
                                 ("a, Γ, Q s", "right"), ("peak MB", "right"), ("ops a,Γ,Q", "right"),
                                 ("ops a,Γ,Q CSE", "right"), ("ops τ CSE", "right"), ("equivalent", "left")):
             out.add_column(column, justify=justify)
-        g = g.assign(_rank=g.apply(formation_seconds, axis=1)).sort_values("_rank", na_position="last")
+        g = g.assign(_rank=formation_seconds(g)).sort_values("_rank", na_position="last")
         for _, r in g.iterrows():
             status = r.status if r.status == "ok" else f"[yellow]{escape(r.status)}[/yellow]"
             out.add_row(r.method, r.backend, status, _fmt(r.equations_s), _fmt(r.canonical_s), _fmt(r.peak_rss_mb, ".0f"),

@@ -58,7 +58,10 @@ def derive_command(
     method: Annotated[str, typer.Option("--method", "-m", help="The derivation method (see `eombench methods`).")],
     output_format: Annotated[str, typer.Option("--format", help="text, latex or json.")] = "text",
     simplify: Annotated[bool, typer.Option("--simplify/--no-simplify",
-                                           help="Simplify the entries (default: on for robots up to 3 DoF).")] = None,
+                                           help="Simplify the entries (default: on for robots up to 3 DoF, "
+                                                "on sympy).")] = None,
+    backend: Annotated[str, typer.Option("--backend", help="Symbolic backend: sympy, symengine or casadi.")]
+    = "sympy",
 ) -> None:
     """Print the form (10.9) a method formed: a, the non-zero Christoffel symbols Γ, and Q.
 
@@ -72,9 +75,19 @@ def derive_command(
         chosen = get_method(method)
     except UnknownMethodError as error:
         raise CommandLineError(str(error)) from None
+    from eombench.methods.algebra import BackendLimitation
+    from eombench.methods.backends import BACKENDS
+
+    if backend not in BACKENDS:
+        raise CommandLineError(f"--backend '{backend}' is not known; known: {', '.join(BACKENDS)}")
     model = load_robot(robot)
-    formed = chosen.form(model, "sympy")
-    form = canonical_form(formed, simplify=model.dof <= 3 if simplify is None else simplify)
+    formed = chosen.form(model, backend)
+    if simplify is None:
+        simplify = model.dof <= 3 and backend == "sympy"
+    try:
+        form = canonical_form(formed, simplify=simplify)
+    except BackendLimitation as error:
+        raise CommandLineError(f"--simplify: {error}; use --no-simplify or --backend sympy") from None
     typer.echo(render(form, output_format, title=f"{chosen.title} on {model.name}"))
 
 

@@ -45,8 +45,9 @@ class SympyBackend(Backend):
 
     def substitute(self, expr, mapping):
         """``expr`` with symbols replaced (each distinct subexpression rebuilt once)."""
-        memo = {sp.sympify(k): sp.sympify(v) for k, v in mapping.items()}
-        return map_sympy_graph(sp.sympify(expr), memo, lambda atom: atom, lambda e, args: e.func(*args))
+        replace = {sp.sympify(k): sp.sympify(v) for k, v in mapping.items()}
+        expr = sp.sympify(expr)
+        return map_sympy_graph(expr, {}, lambda atom: replace.get(atom, atom), _rebuild, key=id)
 
     def _forward(self, root, seed):
         """Directional derivative of ``root`` along ``seed`` (symbol -> its derivative).
@@ -78,6 +79,11 @@ class SympyBackend(Backend):
 
     def simplify(self, expr):
         return sp.trigsimp(sp.expand(sp.simplify(expr)))
+
+
+def _rebuild(e, args):
+    """``e`` with new arguments (the same object if none changed)."""
+    return e if all(a is b for a, b in zip(args, e.args)) else e.func(*args)
 
 
 def _derivative_rule(e, d):

@@ -209,26 +209,33 @@ class GraphBuilder:
         return Graph(self.op, self.args, self.value, list(outputs))
 
 
-def map_sympy_graph(root, memo: dict, leaf, node):
+def map_sympy_graph(root, memo: dict, leaf, node, key=None):
     """Map every distinct subexpression of the sympy expression ``root`` once, children first:
     ``memo[atom] = leaf(atom)``, ``memo[e] = node(e, [memo[c] for c in e.args])``.
-    Iterative, so deep expressions do not hit the recursion limit."""
+    Iterative, so deep expressions do not hit the recursion limit.
+
+    ``key`` (e.g. ``id``) keys ``memo`` by something cheaper than the expression: sympy compares
+    two equal but distinct expressions by walking both trees, which on the shared graphs of a
+    formation costs as much as the tree.  By ``id`` every object is visited once (objects must stay
+    alive while ``memo`` is in use: here, held by ``root``).
+    """
+    k = key or (lambda e: e)
     stack = [(root, False)]
     while stack:
         e, ready = stack.pop()
-        if e in memo:
+        if k(e) in memo:
             continue
         if e.is_Atom:
-            memo[e] = leaf(e)
+            memo[k(e)] = leaf(e)
         elif not ready:
             stack.append((e, True))
-            stack.extend((c, False) for c in e.args if c not in memo)
+            stack.extend((c, False) for c in e.args if k(c) not in memo)
         else:
-            memo[e] = node(e, [memo[c] for c in e.args])
-    return memo[root]
+            memo[k(e)] = node(e, [memo[k(c)] for c in e.args])
+    return memo[k(root)]
 
 
-def _from_expression_tree(exprs: Sequence, constant: Callable, kind: Callable) -> Graph:
+def _from_expression_tree(exprs: Sequence, constant: Callable, kind: Callable, key=None) -> Graph:
     """The graph of sympy-like expressions (``.args``, ``.is_Atom``, n-ary ``Add``/``Mul``):
     ``constant(atom)`` gives a number for a non-symbol atom, ``kind(e)`` one of ADD, MUL, POW, SIN, COS."""
     builder = GraphBuilder()
@@ -248,7 +255,7 @@ def _from_expression_tree(exprs: Sequence, constant: Callable, kind: Callable) -
         return builder.node(op, args if op in (ADD, MUL) else [args[0]])
 
     memo: dict = {}
-    outs = [map_sympy_graph(e, memo, leaf, node) for e in exprs]
+    outs = [map_sympy_graph(e, memo, leaf, node, key) for e in exprs]
     return builder.graph(outs)
 
 
@@ -287,7 +294,8 @@ def from_sympy(exprs: Sequence) -> Graph:
             return COS
         _unsupported(e)
 
-    return _from_expression_tree([sp.sympify(e) for e in exprs], constant, kind)
+    exprs = [sp.sympify(e) for e in exprs]      # alive until the graph is built: keyed by id
+    return _from_expression_tree(exprs, constant, kind, key=id)
 
 
 def from_symengine(exprs: Sequence) -> Graph:

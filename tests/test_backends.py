@@ -159,3 +159,17 @@ def test_peer_residuals_use_the_method_symbols_and_time_only_m_and_forcing():
                                                                            "tau1", "tau2"}
     assert not any(e.atoms(sp.Function) - e.atoms(sp.sin, sp.cos) for e in map(sp.sympify, formed.residuals))
     assert 0 < formed.seconds
+
+
+@pytest.mark.parametrize("backend", ["symengine", "casadi"])
+def test_derive_prints_the_canonical_form_formed_on_another_backend(backend):
+    from typer.testing import CliRunner
+
+    from eombench.benchmarks.cli import app
+
+    result = CliRunner().invoke(app, ["derive", "planar_2r", "--method", "newton_euler", "--backend", backend])
+    assert result.exit_code == 0, result.output
+    assert "a[0,0] = " in result.output and "Q[1] = " in result.output
+    refused = CliRunner().invoke(app, ["derive", "planar_2r", "--method", "newton_euler", "--backend", backend,
+                                       "--simplify"])
+    assert refused.exit_code == 2 and f"the {backend} backend cannot simplify" in refused.output

@@ -67,6 +67,9 @@ def test_bench_writes_a_store_pandas_reads_with_one_call(small_run):
     assert (ours.ops_after_cse <= ours.ops_before_cse).all()
     assert frame[frame.method == "sympy_kane"].canonical_s.isna().all()    # the peers give no Christoffel symbols
     assert "planar_2r" in result.stdout and "faster than sympy_kane" in result.stdout
+    for engine in ("pinocchio", "mujoco", "pybullet"):            # every cell beside every engine
+        assert frame[f"vs_{engine}"].lt(1e-9).all(), engine
+    assert frame.fingerprint.map(len).eq(3 * 3 * 2).all()
 
 
 def test_a_rerun_runs_nothing_and_force_adds_rows_beside_the_old(small_run, tmp_path):
@@ -81,6 +84,25 @@ def test_a_rerun_runs_nothing_and_force_adds_rows_beside_the_old(small_run, tmp_
     assert forced.returncode == 0
     after = (out / "results.jsonl").read_text()
     assert after.startswith(before) and len(after.splitlines()) == len(before.splitlines()) + 1
+
+
+def test_a_cell_formed_by_other_code_is_run_again(small_run, tmp_path):
+    import shutil
+
+    out, _ = small_run
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy, ignore=shutil.ignore_patterns(".lock"))
+    rows = [json.loads(line) for line in (copy / "results.jsonl").read_text().splitlines()]
+    assert len({r["source_hash"] for r in rows if r["method"] == "newton_euler"}) == 1
+    stale = next(i for i, r in enumerate(rows)       # repetition 1: the one row of its cell (--force adds #0)
+                 if r["method"] == "newton_euler" and r["backend"] == "casadi" and r["repetition"] == 1)
+    rows[stale]["source_hash"] = "edited-code"
+    (copy / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    again = eombench("bench", "--robots", "planar_2r", "--methods", "newton_euler", "--backends", "casadi",
+                     "--repeat", "2", "--out", str(copy), "--quiet")
+    assert again.returncode == 0 and "formed by other code" in again.stderr
+    after = [json.loads(line) for line in (copy / "results.jsonl").read_text().splitlines()]
+    assert len(after) == len(rows) + 1 and after[-1]["repetition"] == rows[stale]["repetition"]
 
 
 def test_the_check_names_the_entry_where_a_result_differs_from_the_reference():

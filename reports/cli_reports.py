@@ -1,0 +1,117 @@
+"""Verbs of the reports: ``report`` (and, with the teaching demonstration, ``explain`` and ``demo``)."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import typer
+
+from eombench.benchmarks.cli import CommandLineError, app, stdout_console
+
+
+def _formats(text: str) -> list[str]:
+    from .site import FORMATS
+
+    chosen = [t.strip() for t in text.split(",") if t.strip()]
+    unknown = [t for t in chosen if t not in FORMATS]
+    if not chosen or unknown:
+        raise CommandLineError(f"--format {text!r}: give some of {', '.join(FORMATS)}, separated by commas")
+    return chosen
+
+
+@app.command("report")
+def report_command(
+    stores: Annotated[list[str] | None, typer.Argument(metavar="[STORE]...", show_default=False,
+                                                       help="Result folders (or their results.jsonl); "
+                                                            "default: results")] = None,
+    out: Annotated[str, typer.Option("--out", metavar="DIR", help="Folder for the report.")] = "report",
+    formats: Annotated[str, typer.Option("--format", metavar="LIST",
+                                         help="Some of html, md, pdf (pdf: the figures).")] = "html,md",
+) -> None:
+    """Write a comparison report of benchmark stores: a static site (index.html, opens from disk), Markdown, PDF.
+
+    Several stores are merged; the newest row of each cell is shown and the older ones are listed. A line of a
+    store that is not valid JSON is reported and skipped.
+    """
+    from .results import load_results
+    from .site import write_report
+
+    chosen = _formats(formats)
+    frame = load_results(stores or ["results"])
+    written = write_report(frame, out, chosen)
+    console = stdout_console()
+    for problem in frame.attrs.get("problems", []):
+        typer.echo(f"eombench: warning: {problem}", err=True)
+    for kind, path in written.items():
+        console.print(f"{kind}: {path}")
+
+
+def _teaching_robot(spec: str):
+    """A robot for explain/demo: any robot with at most 3 DoF (made parametric)."""
+    from eombench.robots.catalogue import get_robot, robot_names
+    from eombench.robots.model import ModelError
+    from eombench.robots.parametric import MAX_DOF
+
+    try:
+        robot = get_robot(spec)
+    except ModelError as error:
+        raise CommandLineError(str(error)) from None
+    if robot.dof > MAX_DOF:
+        small = [n for n in robot_names() if get_robot(n).dof <= MAX_DOF]
+        raise CommandLineError(f"robot '{spec}' has {robot.dof} DoF; explain and demo show derivations of robots with "
+                               f"at most {MAX_DOF} DoF: {', '.join(small)}, chain:1, chain:2, chain:3")
+    return robot
+
+
+def _method(name: str) -> str:
+    from eombench.methods.registry import UnknownMethodError, get_method
+
+    try:
+        get_method(name)
+    except UnknownMethodError as error:
+        raise CommandLineError(str(error)) from None
+    return name
+
+
+@app.command("explain")
+def explain_command(
+    robot: Annotated[str, typer.Argument(metavar="ROBOT", help="A robot with at most 3 DoF (e.g. planar_2r).")],
+    method: Annotated[str, typer.Option("--method", "-m", help="The derivation method (see 'eombench methods').")],
+    output_format: Annotated[str, typer.Option("--format", help="text, md, html or latex.")] = "text",
+) -> None:
+    """Show a method's derivation step by step, in the handout's order, symbols and equation numbers.
+
+    The robot is made parametric (m_1, c_1x, I_1zz, p_1x, ... with its numbers as defaults) and every quantity is
+    simplified. Ends in the form (10.9): a, Γ, Q.
+    """
+    from . import explain
+
+    if output_format not in explain.FORMATS:
+        raise CommandLineError(f"--format '{output_format}' is not one of {', '.join(explain.FORMATS)}")
+    model = _teaching_robot(robot)
+    typer.echo(explain.render(explain.derive(model, _method(method)), output_format))
+
+
+@app.command("demo")
+def demo_command(
+    robot: Annotated[str, typer.Option("--robot", metavar="ROBOT", help="A robot with at most 3 DoF.")] = "planar_2r",
+    out: Annotated[str, typer.Option("--out", metavar="DIR", help="Folder for demo.html, demo.md, demo.tex.")]
+    = "demo",
+) -> None:
+    """The teaching demonstration: four methods, their own quantities side by side, one form (10.9).
+
+    Derives ROBOT with every method, checks that they reduce to the same (10.9) (symbolically, and exactly with
+    'verify'), compares it with Pinocchio, MuJoCo and PyBullet at a sample state, writes DIR/demo.html (MathML),
+    DIR/demo.md and DIR/demo.tex, and prints a short summary. Exit 1 if a check fails.
+    """
+    from . import demo
+
+    model = _teaching_robot(robot)
+    result = demo.build(model)
+    written = demo.write_demo(result, out)
+    typer.echo(demo.summary_text(result))
+    typer.echo("")
+    for kind, path in written.items():
+        typer.echo(f"{kind}: {path}")
+    if not result.ok:
+        raise typer.Exit(1)

@@ -1,0 +1,187 @@
+"""The report's figures, each one function of the results DataFrame (:func:`~eombench.reports.results.load_results`).
+
+>>> from eombench.reports import plots
+>>> from eombench.reports.results import load_results
+>>> frame = load_results("results")            # doctest: +SKIP
+>>> plots.time_against_dof(frame).savefig("time.png")   # doctest: +SKIP
+
+Every function takes the whole frame (it uses the newest row of each cell)
+and returns a :class:`matplotlib.figure.Figure`.  Cells that did not finish
+are drawn as such — a cross at the time limit marked with the status — never
+left out silently.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from eombench.benchmarks.bench import fit_exponent, formation_seconds
+
+KILLED_MARK = {"timeout": "x", "memory": "X", "error": "^", "skipped": "."}
+PEER_PREFIX = "sympy_"
+
+
+def _figure(width=7.0, height=4.5):
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width, height), layout="constrained")
+
+
+def _current(frame):
+    return frame[frame["current"]] if "current" in frame else frame
+
+
+def _label(method: str, backend: str) -> str:
+    return method if method.startswith(PEER_PREFIX) else f"{method} / {backend}"
+
+
+def _pairs(frame):
+    return list(frame.groupby(["method", "backend"], sort=True))
+
+
+def _per_dof(g, column):
+    ok = g[g.status == "ok"]
+    return ok.groupby("dof")[column].median() if column in ok else ok.groupby("dof").size() * np.nan
+
+
+def _against_dof(frame, column, ylabel: str, title: str, fallback: str | None = None):
+    frame = _current(frame).assign(_seconds=lambda f: formation_seconds(f))
+    fig = _figure()
+    ax = fig.add_subplot()
+    for (method, backend), g in _pairs(frame):
+        values = _per_dof(g, column)
+        if fallback and (values.empty or values.isna().all()):
+            values = _per_dof(g, fallback)
+        values = values.dropna()
+        exponent = fit_exponent(values.index, values.values)
+        style = "--" if method.startswith(PEER_PREFIX) else "-"
+        label = _label(method, backend) + (f"  (k = {exponent:.2f})" if math.isfinite(exponent) else "")
+        line, = ax.loglog(values.index, values.values, style, marker="o", markersize=3, label=label)
+        for status, bad in g[g.status.isin(list(KILLED_MARK))].groupby("status"):
+            y = bad["timeout_s"] if column == "_seconds" and "timeout_s" in bad else None
+            if y is None or y.isna().all():
+                y = np.full(len(bad), values.max() if len(values) else 1.0)
+            ax.scatter(bad["dof"], y, marker=KILLED_MARK[status], color=line.get_color(), zorder=3)
+    for status, mark in KILLED_MARK.items():
+        if (frame.status == status).any():
+            ax.scatter([], [], marker=mark, color="grey", label=status + (" (at the time limit)" if status == "timeout"
+                                                                          else ""))
+    ax.set_xlabel("degrees of freedom N")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6, ncol=2, loc="upper left")
+    return fig
+
+
+def time_against_dof(frame):
+    """Formation time against the number of joints, log-log, per (method, backend), with the
+    fitted exponent ``k`` of ``t ≈ c N^k`` (over N ≥ 3) in the legend."""
+    return _against_dof(frame, "_seconds", "formation time (s): a, Γ, Q; peers M and forcing",
+                        "Formation time against degrees of freedom")
+
+
+def size_against_dof(frame):
+    """Operations after common-subexpression elimination against the number of joints (peers: the
+    equations as they form them)."""
+    return _against_dof(frame, "ops_after_cse", "operations after CSE",
+                        "Expression size against degrees of freedom", fallback="ops_equations_after_cse")
+
+
+def robot_bars(frame, robot: str):
+    """Formation time on ``robot`` per (method, backend), median over repetitions with the spread,
+    the peers beside our methods; cells that did not finish as hatched bars with their status."""
+    frame = _current(frame)
+    frame = frame[frame.robot == robot].assign(_seconds=lambda f: formation_seconds(f))
+    rows = []
+    for (method, backend), g in _pairs(frame):
+        ok = g[g.status == "ok"]["_seconds"].dropna()
+        status = "ok" if len(ok) else g.status.iloc[0]
+        limit = g["timeout_s"].max() if "timeout_s" in g else float("nan")
+        rows.append((_label(method, backend), method.startswith(PEER_PREFIX), status,
+                     ok.median() if len(ok) else (limit if math.isfinite(limit) else float("nan")),
+                     (ok.min(), ok.max()) if len(ok) > 1 else None))
+    rows.sort(key=lambda r: (r[3] if math.isfinite(r[3]) else math.inf))
+    fig = _figure(7.0, 0.35 * len(rows) + 1.4)
+    ax = fig.add_subplot()
+    for k, (label, peer, status, seconds, spread) in enumerate(rows):
+        colour = "tab:orange" if peer else "tab:blue"
+        bar = ax.barh(k, seconds if math.isfinite(seconds) else 0, color=colour if status == "ok" else "white",
+                      edgecolor=colour, hatch=None if status == "ok" else "///")
+        if spread:
+            ax.plot(spread, [k, k], color="black", linewidth=1)
+        text = f"{seconds:.3g} s" if status == "ok" else f"{status}" + (f" at {seconds:.0f} s" if math.isfinite(seconds)
+                                                                         else "")
+        ax.text(bar[0].get_width(), k, " " + text, va="center", fontsize=7)
+    ax.set_yticks(range(len(rows)), [r[0] for r in rows], fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xscale("log")
+    ax.set_xlabel("formation time (s), log scale: our methods a, Γ, Q (blue); peers M and forcing (orange)")
+    ax.set_title(f"{robot}: formation time, median over repetitions (bars: min–max)", fontsize=10)
+    ax.grid(True, axis="x", which="both", alpha=0.3)
+    return fig
+
+
+ENGINES = ("pinocchio", "mujoco", "pybullet")
+
+
+def equivalence_tables(frame, robot: str):
+    """``(methods, pairwise, engines)``: the largest relative difference between any two cells of two
+    methods (by their fingerprints), and of each method from each engine; NaN where not measured."""
+    import pandas as pd
+
+    frame = _current(frame)
+    frame = frame[(frame.robot == robot) & (frame.status == "ok")]
+    methods = sorted(frame.method.unique(), key=lambda m: (m.startswith(PEER_PREFIX), m))
+    prints = {m: [np.asarray(p, dtype=float) for p in frame[frame.method == m].get("fingerprint", pd.Series())
+                  if isinstance(p, list)] for m in methods}
+    pairwise = pd.DataFrame(np.nan, index=methods, columns=methods)
+    for a in methods:
+        for b in methods:
+            worst = [float(np.max(np.abs(x - y)) / max(np.max(np.abs(x)), np.max(np.abs(y)), 1e-300))
+                     for x in prints[a] for y in prints[b] if x.shape == y.shape]
+            if worst:
+                pairwise.loc[a, b] = max(worst)
+    engines = pd.DataFrame(np.nan, index=methods, columns=list(ENGINES))
+    for m in methods:
+        for e in ENGINES:
+            column = f"vs_{e}"
+            if column in frame and frame.loc[frame.method == m, column].notna().any():
+                engines.loc[m, e] = frame.loc[frame.method == m, column].max()
+    return methods, pairwise, engines
+
+
+def equivalence_matrix(frame, robot: str, tol: float = 1e-8):
+    """Heatmaps of agreement on ``robot``: method × method and method × engine, coloured by the
+    largest relative difference (log scale; green at or below ``tol``, red above)."""
+    from matplotlib.colors import LinearSegmentedColormap, LogNorm
+
+    methods, pairwise, engines = equivalence_tables(frame, robot)
+    fig = _figure(9.0, 0.45 * max(len(methods), 3) + 1.8)
+    cmap = LinearSegmentedColormap.from_list("agreement", ["#1a9850", "#d9ef8b", "#fdae61", "#d73027"])
+    cmap.set_bad("#dddddd")
+    norm = LogNorm(vmin=1e-17, vmax=1.0)
+    axes = fig.subplots(1, 2, width_ratios=[max(len(methods), 1), len(ENGINES)])
+    for ax, table, title in ((axes[0], pairwise, "method × method"), (axes[1], engines, "method × engine")):
+        values = table.to_numpy(dtype=float)
+        shown = np.where(values > 0, values, 1e-17)
+        shown = np.ma.masked_invalid(np.where(np.isnan(values), np.nan, shown))
+        image = ax.imshow(shown, cmap=cmap, norm=norm, aspect="auto")
+        ax.set_xticks(range(table.shape[1]), table.columns, rotation=45, ha="right", fontsize=7)
+        ax.set_yticks(range(table.shape[0]), table.index, fontsize=7)
+        for (i, j), v in np.ndenumerate(values):
+            text = "n/a" if np.isnan(v) else ("0" if v == 0 else f"{v:.0e}")
+            ok = not np.isnan(v) and v <= tol
+            ax.text(j, i, text + ("" if np.isnan(v) or ok else " ✗"), ha="center", va="center", fontsize=6)
+        ax.set_title(f"{robot}: {title}", fontsize=9)
+    fig.colorbar(image, ax=axes, shrink=0.8, label=f"largest relative difference (agree ≤ {tol:g})")
+    return fig
+
+
+__all__ = ["equivalence_matrix", "equivalence_tables", "formation_seconds", "robot_bars", "size_against_dof",
+           "time_against_dof"]

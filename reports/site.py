@@ -1,0 +1,302 @@
+"""The comparison report: a static site (``index.html``), Markdown (``report.md``), PDF of the figures.
+
+``write_report(frame, out, formats)`` writes, for the results DataFrame of
+:func:`~eombench.reports.results.load_results`:
+
+* ``index.html`` — one self-contained file: figures embedded as PNG data, no
+  script, font or style from the network, so it opens from disk anywhere;
+* ``report.md`` with its figures beside it in ``figures/`` (for papers and issues);
+* ``figures.pdf`` — every figure, one per page (on request).
+
+Content: the runs and their environment; per robot a summary table
+(method × backend: status, median time and spread, operation counts, the
+check), the bar chart of formation times with the peers beside our methods,
+and the equivalence matrix; over the degrees of freedom, time and size
+against N with the fitted exponents; what failed, by cell; older rows that a
+newer run replaced.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import math
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+from eombench.benchmarks.bench import formation_seconds, scale_summary
+
+from . import plots
+from .results import current
+
+FORMATS = ("html", "md", "pdf")
+
+
+@dataclass
+class Figure:
+    name: str
+    title: str
+    figure: object
+    png: bytes = b""
+
+
+@dataclass
+class Report:
+    """What the report shows, built once and written in each format."""
+
+    generated: str
+    stores: list[str]
+    problems: list[str]
+    runs: list[dict]
+    robots: list[dict] = field(default_factory=list)      # {name, dof, table (list of dict), figures}
+    growth: dict | None = None                            # {table, figures}
+    failures: list[str] = field(default_factory=list)
+    superseded: list[dict] = field(default_factory=list)
+
+
+def _fmt(value, spec=".3g") -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "–"
+    if isinstance(value, bool):
+        return "yes" if value else "NO"
+    return format(value, spec) if isinstance(value, (int, float)) else str(value)
+
+
+def _runs(frame) -> list[dict]:
+    out = []
+    for run_id, g in frame.groupby("run_id", sort=False, dropna=False):
+        first = g.iloc[0]
+        out.append({"run": run_id, "kind": first.get("kind"), "cells": len(g),
+                    "from": str(g.finished_at.min())[:19], "to": str(g.finished_at.max())[:19],
+                    "host": first.get("host"), "cpu": f"{first.get('cpu')} ({first.get('cpus')} cores)",
+                    "python": first.get("python"),
+                    "versions": f"sympy {first.get('sympy_version')}, symengine {first.get('symengine_version')}, "
+                                f"casadi {first.get('casadi_version')}, numpy {first.get('numpy_version')}",
+                    "eombench": f"{first.get('eombench_version')} @ {str(first.get('commit') or '?')[:12]}"})
+    return out
+
+
+SUMMARY_COLUMNS = ("method", "backend", "status", "runs", "a, Γ, Q s (median)", "spread s", "equations s",
+                   "ops a,Γ,Q", "ops a,Γ,Q after CSE", "ops τ after CSE", "equivalent", "vs engines", "note")
+
+
+def _robot_table(g) -> list[dict]:
+    rows = []
+    g = g.assign(_seconds=formation_seconds(g))
+    for (method, backend), c in g.groupby(["method", "backend"], sort=False):
+        ok = c[c.status == "ok"]
+        counts = c.status.value_counts()
+        status = "ok" if counts.get("ok", 0) == len(c) else ", ".join(f"{k} ×{v}" for k, v in counts.items())
+        engines = [ok[f"vs_{e}"].max() for e in plots.ENGINES if f"vs_{e}" in ok and ok[f"vs_{e}"].notna().any()]
+        note = next((t for t in list(c.check) + list(c.error) if isinstance(t, str) and t), "")
+        equivalent = None if not len(ok) or ok.equivalent.isna().all() else bool(ok.equivalent.fillna(False).all())
+        rows.append({
+            "method": method, "backend": backend, "status": status, "runs": len(ok),
+            "a, Γ, Q s (median)": _fmt(ok.canonical_s.median()) if ok.canonical_s.notna().any() else
+            ("– (M, F only)" if method.startswith(plots.PEER_PREFIX) and len(ok) else "–"),
+            "spread s": (f"{_fmt(ok._seconds.min())}–{_fmt(ok._seconds.max())}" if len(ok) > 1 else "–"),
+            "equations s": _fmt(ok.equations_s.median()),
+            "ops a,Γ,Q": _fmt(ok.ops_before_cse.median(), ",.0f"),
+            "ops a,Γ,Q after CSE": _fmt(ok.ops_after_cse.median(), ",.0f"),
+            "ops τ after CSE": _fmt(ok.ops_equations_after_cse.median(), ",.0f"),
+            "equivalent": _fmt(equivalent),
+            "vs engines": _fmt(max(engines), ".1e") if engines else "–",
+            "note": note,
+            "_rank": ok._seconds.median() if len(ok) else math.inf,
+        })
+    rows.sort(key=lambda r: (r["_rank"] if math.isfinite(r["_rank"]) else math.inf))
+    return rows
+
+
+def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
+    """Gather the content (tables and matplotlib figures) of the report."""
+    now = current(frame)
+    report = Report(generated=datetime.now(timezone.utc).isoformat(timespec="seconds"), stores=stores,
+                    problems=list(frame.attrs.get("problems", [])), runs=_runs(frame))
+    for robot, g in now.groupby("robot", sort=False):
+        if robot.startswith("chain:") and (now.robot.str.startswith("chain:").sum() > len(g)):
+            continue                                   # the chains of a scale run are shown as growth
+        dof = int(g.dof.dropna().iloc[0]) if g.dof.notna().any() else None
+        safe = robot.replace(":", "_").replace("/", "_")
+        figures = [Figure(f"{safe}_times", f"{robot}: formation time", plots.robot_bars(frame, robot)),
+                   Figure(f"{safe}_equivalence", f"{robot}: equivalence matrix",
+                          plots.equivalence_matrix(frame, robot, tol))]
+        report.robots.append({"name": robot, "dof": dof, "table": _robot_table(g), "figures": figures})
+    chains = now[now.robot.str.startswith("chain:")]
+    if chains.dof.nunique() >= 3:
+        table = scale_summary(chains)
+        report.growth = {
+            "table": [{"method": r.method, "backend": r.backend, "largest N": _fmt(r.n_max, "d"),
+                       "s at largest N": _fmt(r.seconds_at_n_max), "time exponent": _fmt(r.time_exponent, ".2f"),
+                       "size exponent": _fmt(r.size_exponent, ".2f"), "equivalent": _fmt(r.equivalent),
+                       "stopped": r.stopped or ""} for r in table.itertuples()],
+            "figures": [Figure("growth_time", "Formation time against N", plots.time_against_dof(chains)),
+                        Figure("growth_size", "Expression size against N", plots.size_against_dof(chains))]}
+    for r in now.itertuples():
+        where = f"{r.robot} · {r.method} · {r.backend} · #{r.repetition}"
+        if r.status == "error":
+            report.failures.append(f"{where}: error: {r.error}")
+        elif r.equivalent is False:
+            report.failures.append(f"{where}: not equivalent: {r.check}")
+    old = frame[~frame["current"]]
+    report.superseded = [{"cell": f"{r.robot} · {r.method} · {r.backend} · #{r.repetition}", "status": r.status,
+                          "seconds": _fmt(formation_seconds(old.loc[[r.Index]]).iloc[0]), "run": r.run_id,
+                          "finished": str(r.finished)} for r in old.itertuples()]
+    return report
+
+
+def _figures(report: Report) -> list[Figure]:
+    out = [f for robot in report.robots for f in robot["figures"]]
+    return out + (report.growth["figures"] if report.growth else [])
+
+
+def _render_png(report: Report) -> None:
+    for f in _figures(report):
+        buffer = io.BytesIO()
+        f.figure.savefig(buffer, format="png", dpi=110)
+        f.png = buffer.getvalue()
+
+
+# ---------------------------------------------------------------------------
+# HTML
+# ---------------------------------------------------------------------------
+
+STYLE = """
+body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; margin: 2em auto; max-width: 78em;
+       padding: 0 1em; color: #222; }
+h1 { font-size: 1.6em; } h2 { margin-top: 2em; border-bottom: 1px solid #ccc; } h3 { margin-top: 1.5em; }
+table { border-collapse: collapse; font-size: 0.85em; margin: 0.5em 0 1em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.5em; text-align: left; vertical-align: top; }
+th { background: #f3f3f3; } td.num { text-align: right; font-variant-numeric: tabular-nums; }
+.bad { color: #b00020; font-weight: 600; } .warn { color: #8a5a00; } .ok { color: #1b7f3b; }
+img { max-width: 100%; height: auto; display: block; margin: 0.5em 0 1.5em; }
+.note { max-width: 28em; font-size: 0.9em; } .muted { color: #666; font-size: 0.9em; }
+"""
+
+
+def _html_table(rows: list[dict], columns=None, numeric=()) -> str:
+    if not rows:
+        return "<p class='muted'>none</p>"
+    columns = columns or [c for c in rows[0] if not c.startswith("_")]
+    head = "".join(f"<th>{html.escape(str(c))}</th>" for c in columns)
+    body = []
+    for r in rows:
+        cells = []
+        for c in columns:
+            value = str(r.get(c, ""))
+            klass = "num" if c in numeric else ("note" if c == "note" else "")
+            if c in ("status", "equivalent"):
+                klass = "ok" if value in ("ok", "yes") else ("bad" if value in ("NO",) or "error" in value
+                                                             else ("warn" if value not in ("–", "") else ""))
+            cells.append(f"<td class='{klass}'>{html.escape(value)}</td>")
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+
+
+def _html_figure(f: Figure) -> str:
+    data = base64.b64encode(f.png).decode("ascii")
+    return f"<img alt='{html.escape(f.title)}' src='data:image/png;base64,{data}'>"
+
+
+NUMERIC = {"runs", "a, Γ, Q s (median)", "spread s", "equations s", "ops a,Γ,Q", "ops a,Γ,Q after CSE",
+           "ops τ after CSE", "vs engines", "largest N", "s at largest N", "time exponent", "size exponent", "cells"}
+
+
+def to_html(report: Report) -> str:
+    parts = [f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>eombench report</title>"
+             f"<style>{STYLE}</style></head><body>",
+             "<h1>eombench — formation of the equations of motion (10.9): comparison report</h1>",
+             f"<p class='muted'>generated {html.escape(report.generated)} from "
+             f"{html.escape(', '.join(report.stores))}. Time of a cell: our methods form the full canonical form "
+             "a, Γ, Q; the peers (sympy.physics.mechanics) form the mass matrix and forcing only and give no "
+             "Christoffel symbols. Every cell ran in a fresh process.</p>"]
+    if report.problems:
+        parts.append("<h2>Problems reading the stores</h2><ul>" + "".join(
+            f"<li class='warn'>{html.escape(p)}</li>" for p in report.problems) + "</ul>")
+    parts.append("<h2>Runs</h2>" + _html_table(report.runs, numeric={"cells"}))
+    if report.failures:
+        parts.append("<h2>Failures</h2><ul>" + "".join(f"<li class='bad'>{html.escape(f)}</li>"
+                                                      for f in report.failures) + "</ul>")
+    for robot in report.robots:
+        parts.append(f"<h2 id='{html.escape(robot['name'])}'>{html.escape(robot['name'])} "
+                     f"({robot['dof']} DoF)</h2>")
+        parts.append(_html_table(robot["table"], SUMMARY_COLUMNS, NUMERIC))
+        parts += [f"<h3>{html.escape(f.title)}</h3>" + _html_figure(f) for f in robot["figures"]]
+    if report.growth:
+        parts.append("<h2>Growth with the number of joints (random chains)</h2>")
+        parts.append("<p class='muted'>exponent k of t ≈ c·N^k and ops ≈ c·N^k, least squares over N ≥ 3</p>")
+        parts.append(_html_table(report.growth["table"], numeric=NUMERIC))
+        parts += [f"<h3>{html.escape(f.title)}</h3>" + _html_figure(f) for f in report.growth["figures"]]
+    if report.superseded:
+        parts.append(f"<h2>Older results</h2><details><summary>{len(report.superseded)} rows replaced by a newer "
+                     "run of the same cell</summary>" + _html_table(report.superseded) + "</details>")
+    parts.append("</body></html>")
+    return "\n".join(parts)
+
+
+# ---------------------------------------------------------------------------
+# Markdown
+# ---------------------------------------------------------------------------
+
+
+def _md_table(rows: list[dict], columns=None) -> str:
+    if not rows:
+        return "_none_\n"
+    columns = columns or [c for c in rows[0] if not c.startswith("_")]
+    clean = lambda v: str(v).replace("|", "\\|").replace("\n", " ")  # noqa: E731
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    lines += ["| " + " | ".join(clean(r.get(c, "")) for c in columns) + " |" for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def to_markdown(report: Report) -> str:
+    parts = ["# eombench comparison report\n",
+             f"Generated {report.generated} from {', '.join(report.stores)}. Our methods: time of the full "
+             "canonical form a, Γ, Q; peers (sympy.physics.mechanics): mass matrix and forcing only.\n"]
+    if report.problems:
+        parts.append("## Problems reading the stores\n\n" + "".join(f"- {p}\n" for p in report.problems))
+    parts.append("## Runs\n\n" + _md_table(report.runs))
+    if report.failures:
+        parts.append("## Failures\n\n" + "".join(f"- {f}\n" for f in report.failures))
+    for robot in report.robots:
+        parts.append(f"## {robot['name']} ({robot['dof']} DoF)\n\n" + _md_table(robot["table"], SUMMARY_COLUMNS))
+        parts += [f"![{f.title}](figures/{f.name}.png)\n" for f in robot["figures"]]
+    if report.growth:
+        parts.append("## Growth with the number of joints\n\n" + _md_table(report.growth["table"]))
+        parts += [f"![{f.title}](figures/{f.name}.png)\n" for f in report.growth["figures"]]
+    return "\n".join(parts)
+
+
+def write_report(frame, out: str | Path, formats=("html", "md"), stores: list[str] | None = None,
+                 tol: float = 1e-8) -> dict[str, Path]:
+    """Write the report in ``formats`` under ``out``; returns the paths written."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    if stores is None:
+        stores = sorted(set(frame["store"])) if "store" in frame else []
+    report = build(frame, stores, tol)
+    _render_png(report)
+    written: dict[str, Path] = {}
+    if "html" in formats:
+        written["html"] = out / "index.html"
+        written["html"].write_text(to_html(report), encoding="utf-8")
+    if "md" in formats:
+        folder = out / "figures"
+        folder.mkdir(exist_ok=True)
+        for f in _figures(report):
+            (folder / f"{f.name}.png").write_bytes(f.png)
+        written["md"] = out / "report.md"
+        written["md"].write_text(to_markdown(report), encoding="utf-8")
+    if "pdf" in formats:
+        from matplotlib.backends.backend_pdf import PdfPages
+
+        written["pdf"] = out / "figures.pdf"
+        with PdfPages(written["pdf"]) as pdf:
+            for f in _figures(report):
+                pdf.savefig(f.figure)
+    return written
+
+
+__all__ = ["FORMATS", "Report", "build", "to_html", "to_markdown", "write_report"]
