@@ -18,10 +18,12 @@ $(STAMP): pyproject.toml | $(BIN)/python
 setup: $(STAMP)
 
 demo: setup
-	$(BIN)/eombench robots
-	$(BIN)/eombench references iiwa
-	$(BIN)/eombench derive planar_2r --method lagrange
-	$(BIN)/eombench verify planar_2r
+	$(BIN)/eombench demo --robot planar_2r --out demo
+	$(BIN)/eombench bench --robots planar_2r,double_pendulum --repeat 2 --out results --quiet
+	$(BIN)/eombench scale --n 1..8 --methods newton_euler,general_laws --backends symengine,casadi --out results --quiet
+	$(BIN)/eombench report results --out report
+	@echo
+	@echo "open demo/demo.html (the four methods, one form (10.9)) and report/index.html (the comparison report)"
 
 test: setup
 	$(BIN)/python -m pytest -n 2
@@ -30,4 +32,4 @@ test-slow: setup
 	$(BIN)/python -m pytest -n 2 -m slow
 
 clean:
-	rm -rf $(VENV) .pytest_cache .hypothesis
+	rm -rf $(VENV) .pytest_cache .hypothesis demo results report tests/screenshots

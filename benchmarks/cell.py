@@ -157,6 +157,7 @@ def run_cell(spec: dict) -> dict:
     """Steps 1-5 of the module docstring; returns the row's measured fields and the values to check."""
     import numpy as np
 
+    from eombench.methods import dag
     from eombench.robots.catalogue import get_robot
 
     from . import reduction
@@ -173,15 +174,14 @@ def run_cell(spec: dict) -> dict:
         out["canonical_s"] = formed.seconds + (time.perf_counter() - start)
     out["peak_rss_mb"] = _peak_rss_mb()
 
-    b, x, n = formed.backend, formed.coordinates, robot.dof
-    inverse_dynamics = [b.substitute(E, {t: b.zero for t in x.tau}) for E in formed.residuals]
-    exprs = list(inverse_dynamics)
+    b, n = formed.backend, robot.dof
+    residual_graph = b.graph(formed.residuals)
+    # the inverse dynamics τ(q, q̇, q̈) as formed: the residuals at τ = 0 (on the graph, the same for all backends)
+    inverse_dynamics = dag.with_zeros(residual_graph, [f"tau{k + 1}" for k in range(n)])
+    out["ops_equations_before_cse"], out["ops_equations_after_cse"] = dag.count_operations(inverse_dynamics)
     if form is not None:
-        exprs += [e for _, e in _entries(form)]
-    graph = b.graph(exprs)
-    out["ops_equations_before_cse"], out["ops_equations_after_cse"] = _counts(graph, graph.outputs[:n])
-    if form is not None:
-        canon = graph.outputs[n:]
+        graph = b.graph([e for _, e in _entries(form)])
+        canon = graph.outputs
         na, ng = n * n, n * n * (n + 1) // 2
         out["ops_before_cse"], out["ops_after_cse"] = _counts(graph, canon)
         out["ops_a_after_cse"] = _counts(graph, canon[:na])[1]
@@ -189,7 +189,6 @@ def run_cell(spec: dict) -> dict:
         out["ops_Q_after_cse"] = _counts(graph, canon[na + ng:])[1]
 
     q_states = np.array(_states(robot)).reshape(STATES, n)
-    residual_graph = b.graph(formed.residuals)
     read_off, checks = reduction.float_reduction(formed, q_states, graph=residual_graph)
     failed = [c for c in checks if not c.ok]
     out["reduced"] = not failed

@@ -30,10 +30,16 @@ class StoreError(CommandLineError):
     """The output folder cannot hold a store (one line, exit 2)."""
 
 
+EXACT_INT = 2 ** 53
+
+
 def _clean(value):
-    """JSON without NaN/inf (they become null)."""
+    """JSON that pandas reads: no NaN/inf (they become null), and integers beyond 2⁵³ (operation
+    counts of trees written out grow exponentially) as floats, which pandas' reader can hold."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) >= EXACT_INT:
+        return float(value)
     if isinstance(value, dict):
         return {k: _clean(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -414,6 +414,37 @@ def to_sympy(graph: Graph) -> list:
     return [built[o] for o in graph.outputs]
 
 
+def with_zeros(graph: Graph, names: Iterable[str]) -> Graph:
+    """``graph`` with the symbols ``names`` set to zero and the structural zeros folded away
+    (a sum drops zero terms, a product with a zero factor is zero, ``sin 0 = 0``, ``cos 0 = 1``):
+    the same graph for every backend, without asking a backend to substitute."""
+    names = set(names)
+    builder = GraphBuilder()
+    zero = builder.node(CONST, value=0)
+    one = builder.node(CONST, value=1)
+    new: list = [None] * graph.size
+    for k, (op, a, v) in enumerate(zip(graph.op, graph.args, graph.value)):
+        args = [new[c] for c in a]
+        if op == SYM:
+            new[k] = zero if v in names else builder.node(SYM, value=v)
+        elif op == CONST:
+            new[k] = builder.node(CONST, value=v)
+        elif op == ADD:
+            kept = [c for c in args if c != zero]
+            new[k] = builder.node(ADD, kept) if kept else zero
+        elif op == MUL:
+            kept = [c for c in args if c != one]
+            new[k] = zero if zero in args else (builder.node(MUL, kept) if kept else one)
+        elif op == POW:
+            new[k] = (zero if isinstance(v, (int, float)) and v > 0 else builder.node(POW, args, v)) \
+                if args[0] == zero else builder.node(POW, args, v)
+        elif op == SIN:
+            new[k] = zero if args[0] == zero else builder.node(SIN, args)
+        else:
+            new[k] = one if args[0] == zero else builder.node(COS, args)
+    return builder.graph([new[o] for o in graph.outputs])
+
+
 # ---------------------------------------------------------------------------
 # Counting operations, the same way for every backend
 # ---------------------------------------------------------------------------
@@ -480,7 +511,7 @@ def rational_angle(t) -> tuple:
 
 
 __all__ = ["ADD", "COS", "CONST", "Graph", "GraphBuilder", "MUL", "NotExact", "POW", "SIN", "SYM",
-           "count_operations", "from_casadi", "from_symengine", "from_sympy", "rational_angle", "to_sympy"]
+           "count_operations", "from_casadi", "from_symengine", "from_sympy", "rational_angle", "to_sympy", "with_zeros"]
 
 
 def to_program(graph: Graph, output_names: Sequence[str], *, shared_only: bool = True) -> list[str]:

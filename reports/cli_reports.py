@@ -38,10 +38,10 @@ def report_command(
 
     chosen = _formats(formats)
     frame = load_results(stores or ["results"])
-    written = write_report(frame, out, chosen)
-    console = stdout_console()
     for problem in frame.attrs.get("problems", []):
         typer.echo(f"eombench: warning: {problem}", err=True)
+    written = write_report(frame, out, chosen)
+    console = stdout_console()
     for kind, path in written.items():
         console.print(f"{kind}: {path}")
 

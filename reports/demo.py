@@ -60,7 +60,11 @@ def _matrices(step: explain.Step) -> dict:
 
 def _symbolically_equal(first: explain.Step, other: explain.Step) -> bool:
     x, y = _matrices(first), _matrices(other)
-    return x.keys() == y.keys() and all(sp.simplify(sp.Matrix(x[k]) - sp.Matrix(y[k])).is_zero_matrix for k in x)
+    def zero(d) -> bool:
+        d = sp.expand(d)
+        return d == 0 or sp.simplify(d) == 0
+
+    return x.keys() == y.keys() and all(all(zero(e) for e in sp.Matrix(x[k]) - sp.Matrix(y[k])) for k in x)
 
 
 def _sample(robot, canonical_formed, n: int, tol: float) -> dict:

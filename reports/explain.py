@@ -82,10 +82,14 @@ def for_display(value):
 
 
 def simplified(value):
-    """An entry, simplified for reading (small robots only)."""
+    """An entry, simplified for reading (small robots only): expanded, angle sums gathered
+    (``cos q1 cos q2 − sin q1 sin q2 → cos(q1 + q2)``), common factors pulled out.  (``sp.simplify``
+    gives much the same here at three times the cost.)"""
     def one(e):
-        e = sp.nsimplify(e, rational=False) if e.is_Number else e
-        return sp.trigsimp(sp.simplify(e))
+        e = sp.sympify(e)
+        if e.is_Number:
+            return sp.nsimplify(e, rational=False)
+        return sp.factor_terms(sp.trigsimp(sp.expand(e)))
 
     value = sp.sympify(value)
     if isinstance(value, sp.MatrixBase):

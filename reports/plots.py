@@ -71,12 +71,27 @@ def _against_dof(frame, column, ylabel: str, title: str, fallback: str | None = 
         if (frame.status == status).any():
             ax.scatter([], [], marker=mark, color="grey", label=status + (" (at the time limit)" if status == "timeout"
                                                                           else ""))
+    from matplotlib.ticker import NullFormatter, ScalarFormatter
+
+    dofs = sorted(int(d) for d in frame.dof.dropna().unique())
+    if dofs:
+        ax.set_xticks([d for d in dofs if d in _nice_ticks(dofs)])
+    ax.xaxis.set_major_formatter(ScalarFormatter())
+    ax.xaxis.set_minor_formatter(NullFormatter())
     ax.set_xlabel("degrees of freedom N")
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=6, ncol=2, loc="upper left")
     return fig
+
+
+def _nice_ticks(dofs: list[int]) -> set[int]:
+    """At most about eight labelled sizes on a log axis: 1, 2, 3, 5, 7, 10, 15, 20, 30, …"""
+    if len(dofs) <= 8:
+        return set(dofs)
+    nice = {1, 2, 3, 5, 7, 10, 15, 20, 30, 50, 70, 100}
+    return {d for d in dofs if d in nice} | {dofs[0], dofs[-1]}
 
 
 def time_against_dof(frame):
@@ -115,13 +130,19 @@ def robot_bars(frame, robot: str):
                       edgecolor=colour, hatch=None if status == "ok" else "///")
         if spread:
             ax.plot(spread, [k, k], color="black", linewidth=1)
-        text = f"{seconds:.3g} s" if status == "ok" else f"{status}" + (f" at {seconds:.0f} s" if math.isfinite(seconds)
-                                                                         else "")
-        ax.text(bar[0].get_width(), k, " " + text, va="center", fontsize=7)
+        text = f"{seconds:.3g} s" if status == "ok" else f"{status}" + (f" (limit {seconds:.0f} s)"
+                                                                         if math.isfinite(seconds) else "")
+        finite = [r[3] for r in rows if math.isfinite(r[3]) and r[3] > 0]
+        x = bar[0].get_width() if math.isfinite(seconds) and seconds > 0 else (min(finite) if finite else 1.0)
+        ax.text(x, k, " " + text, va="center", fontsize=7, color="black" if status == "ok" else "tab:red")
     ax.set_yticks(range(len(rows)), [r[0] for r in rows], fontsize=7)
     ax.invert_yaxis()
     ax.set_xscale("log")
-    ax.set_xlabel("formation time (s), log scale: our methods a, Γ, Q (blue); peers M and forcing (orange)")
+    from matplotlib.ticker import NullFormatter
+
+    ax.xaxis.set_minor_formatter(NullFormatter())
+    ax.set_xlabel("formation time (s), log scale: our methods a, Γ, Q (blue); peers M and forcing (orange)",
+                  fontsize=8)
     ax.set_title(f"{robot}: formation time, median over repetitions (bars: min–max)", fontsize=10)
     ax.grid(True, axis="x", which="both", alpha=0.3)
     return fig
@@ -163,8 +184,8 @@ def equivalence_matrix(frame, robot: str, tol: float = 1e-8):
 
     methods, pairwise, engines = equivalence_tables(frame, robot)
     fig = _figure(9.0, 0.45 * max(len(methods), 3) + 1.8)
-    cmap = LinearSegmentedColormap.from_list("agreement", ["#1a9850", "#d9ef8b", "#fdae61", "#d73027"])
-    cmap.set_bad("#dddddd")
+    cmap = LinearSegmentedColormap.from_list("agreement", ["#1a9850", "#d9ef8b", "#fdae61", "#d73027"]).with_extremes(
+        bad="#dddddd")
     norm = LogNorm(vmin=1e-17, vmax=1.0)
     axes = fig.subplots(1, 2, width_ratios=[max(len(methods), 1), len(ENGINES)])
     for ax, table, title in ((axes[0], pairwise, "method × method"), (axes[1], engines, "method × engine")):
@@ -179,7 +200,8 @@ def equivalence_matrix(frame, robot: str, tol: float = 1e-8):
             ok = not np.isnan(v) and v <= tol
             ax.text(j, i, text + ("" if np.isnan(v) or ok else " ✗"), ha="center", va="center", fontsize=6)
         ax.set_title(f"{robot}: {title}", fontsize=9)
-    fig.colorbar(image, ax=axes, shrink=0.8, label=f"largest relative difference (agree ≤ {tol:g})")
+    bar = fig.colorbar(image, ax=axes, shrink=0.8)
+    bar.set_label(f"largest relative difference\n(agree ≤ {tol:g}; ✗ above)", fontsize=7)
     return fig
 
 

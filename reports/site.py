@@ -67,7 +67,9 @@ def _fmt(value, spec=".3g") -> str:
 def _runs(frame) -> list[dict]:
     out = []
     for run_id, g in frame.groupby("run_id", sort=False, dropna=False):
-        first = g.iloc[0]
+        first = {k: (_fmt(v) if v is None or (isinstance(v, float) and not math.isfinite(v)) else v)
+                 for k, v in g.iloc[0].items()}
+        run_id = _fmt(run_id) if not isinstance(run_id, str) else run_id
         out.append({"run": run_id, "kind": first.get("kind"), "cells": len(g),
                     "from": str(g.finished_at.min())[:19], "to": str(g.finished_at.max())[:19],
                     "host": first.get("host"), "cpu": f"{first.get('cpu')} ({first.get('cpus')} cores)",
