@@ -124,7 +124,8 @@ def test_peers_reduce_to_form_10_9_and_equal_newton_euler_exactly_on_planar_2r(p
     _peer_agrees_exactly(peer, get_robot("planar_2r").exact())
 
 
-def test_kane_with_a_prismatic_joint_equals_newton_euler_exactly():
+@pytest.mark.slow
+def test_kane_with_a_prismatic_joint_equals_newton_euler_exactly():       # ~40 s
     _peer_agrees_exactly("sympy_kane", spatial_chain().exact())      # revolute-prismatic-revolute, general axes
 
 

@@ -154,7 +154,20 @@ def test_explain_formats(fmt, marker):
     assert marker in result.output and "Lagrange" in result.output
 
 
-def test_explain_makes_a_robot_with_numbers_parametric():
+def test_parametric_replaces_the_numbers_by_symbols_with_the_numbers_as_defaults():
+    from eombench.robots.parametric import parametric
+
+    robot = get_robot("double_pendulum")
+    model = parametric(robot)
+    names = {str(s): v for s, v in model.parameters.items()}
+    assert names["m_1"] == robot.links[1].mass and names["I_2xx"] == robot.links[2].inertia[0][0]
+    assert names["p_2z"] == robot.joints[1].origin_xyz[2] and "p_1y" not in names       # zeros stay zeros
+    assert model.numeric().links[1].mass == robot.links[1].mass
+    assert parametric(get_robot("planar_2r")) is get_robot("planar_2r")                 # already parametric
+
+
+@pytest.mark.slow
+def test_explain_makes_a_robot_with_numbers_parametric():                  # ~40 s: random rotations to simplify
     result = CliRunner().invoke(app, ["explain", "chain:1", "--method", "general_laws"])
     assert result.exit_code == 0, result.output
     assert "m₁" in result.output and "c_1x" in result.output.replace("c₁ₓ", "c_1x")
@@ -195,7 +208,7 @@ def test_demo_of_planar_2r_shows_all_methods_one_form_and_the_verdicts(tmp_path)
     for engine in ("pinocchio", "mujoco", "pybullet"):
         assert f"{engine}" in out
     page = (tmp_path / "demo.html").read_text()
-    for title in ("General laws of mechanics", "D'Alembert", "Lagrange", "Newton–Euler", "The one form (10.9)",
+    for title in ("General laws of mechanics", "Alembert&#x27;s principle", "Lagrange", "Newton–Euler", "The one form (10.9)",
                   "Agreement with the engines"):
         assert title in page
     assert page.count("<math") > 40 and "http://" not in page.replace("http://www.w3.org", "")
