@@ -398,8 +398,9 @@ class Runner:
 
     def _skip(self, cell: Cell, cause: dict) -> dict:
         row = make_row(self.plan, cell, {"status": "skipped",
-                                         "error": f"not run: {cause['robot']} was killed ({cause['status']}) "
-                                                  f"in the same group"},
+                                         "error": f"not run: {cause['robot']} · {cause['method']} · {cause['backend']} "
+                                                  f"#{cause['repetition']} was killed ({cause['status']}) earlier in "
+                                                  "its group"},
                        {"equivalent": None, "max_rel_error": None, "check": ""}, self._dof(cell.robot),
                        self.source_hashes.get(cell.method, ""))
         self.store.append(row)
