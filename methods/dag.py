@@ -264,6 +264,24 @@ def _unsupported(e):
                      "formed expressions may use + - * /, integer powers, sin and cos")
 
 
+def _kind(sin, cos) -> Callable:
+    """The node type of a sympy-like expression whose engine calls its sine and cosine ``sin``, ``cos``."""
+    def kind(e):
+        if e.is_Add:
+            return ADD
+        if e.is_Mul:
+            return MUL
+        if e.is_Pow:
+            return POW
+        if isinstance(e, sin):
+            return SIN
+        if isinstance(e, cos):
+            return COS
+        _unsupported(e)
+
+    return kind
+
+
 def from_sympy(exprs: Sequence) -> Graph:
     """The graph of sympy expressions (each distinct subexpression once)."""
     import sympy as sp
@@ -281,21 +299,8 @@ def from_sympy(exprs: Sequence) -> Graph:
             return math.e
         raise ValueError(f"cannot put the number {x!r} in an expression graph")
 
-    def kind(e):
-        if e.is_Add:
-            return ADD
-        if e.is_Mul:
-            return MUL
-        if e.is_Pow:
-            return POW
-        if isinstance(e, sp.sin):
-            return SIN
-        if isinstance(e, sp.cos):
-            return COS
-        _unsupported(e)
-
     exprs = [sp.sympify(e) for e in exprs]      # alive until the graph is built: keyed by id
-    return _from_expression_tree(exprs, constant, kind, key=id)
+    return _from_expression_tree(exprs, constant, _kind(sp.sin, sp.cos), key=id)
 
 
 def from_symengine(exprs: Sequence) -> Graph:
@@ -316,20 +321,7 @@ def from_symengine(exprs: Sequence) -> Graph:
             return math.e
         raise ValueError(f"cannot put the number {x!r} in an expression graph")
 
-    def kind(e):
-        if e.is_Add:
-            return ADD
-        if e.is_Mul:
-            return MUL
-        if e.is_Pow:
-            return POW
-        if isinstance(e, se.sin):
-            return SIN
-        if isinstance(e, se.cos):
-            return COS
-        _unsupported(e)
-
-    return _from_expression_tree(exprs, constant, kind)
+    return _from_expression_tree(exprs, constant, _kind(se.sin, se.cos))
 
 
 def from_casadi(exprs: Sequence) -> Graph:
