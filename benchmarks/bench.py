@@ -182,10 +182,10 @@ def compare_values(values: dict, reference: dict) -> tuple[float, str]:
 
 
 def engine_terms(values: dict, qd) -> dict:
-    """``M = aᵀ``, ``h = Σ Γ^s q̇ q̇`` and ``g = −Q`` at each state, to set beside an engine's."""
-    a, gamma, Q = (np.asarray(values[k], dtype=float) for k in ("a", "gamma", "Q"))
-    qd = np.asarray(qd, dtype=float)
-    return {"M": np.transpose(a, (0, 2, 1)), "h": np.einsum("sabg,sa,sb->sg", gamma, qd, qd), "g": -Q}
+    """``M``, ``h = C q̇`` and ``g`` at each state of a cell's values (:meth:`Canonical.engine_terms`)."""
+    from .reduction import Canonical
+
+    return Canonical(a=values["a"], gamma=values["gamma"], Q=values["Q"]).engine_terms(qd)
 
 
 FINGERPRINT_SEED = 11

@@ -68,6 +68,14 @@ class Canonical:
     gamma: np.ndarray
     Q: np.ndarray
 
+    def engine_terms(self, qd) -> dict:
+        """The engines' terms at each state: ``M[s, γ, α] = a_αγ``, ``C[s, γ, α] = Σ_β Γ_αβ,γ q̇^β``,
+        ``h = C q̇`` and ``g = −Q``, for rates ``qd[s]``."""
+        a, gamma, Q = (np.asarray(x, dtype=float) for x in (self.a, self.gamma, self.Q))
+        qd = np.asarray(qd, dtype=float).reshape(Q.shape)
+        C = np.einsum("sabg,sb->sga", gamma, qd)
+        return {"M": np.transpose(a, (0, 2, 1)), "C": C, "h": np.einsum("sga,sa->sg", C, qd), "g": -Q}
+
     def entries(self):
         """``(label, values over states)`` for every entry, for comparisons."""
         S, n = self.Q.shape

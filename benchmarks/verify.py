@@ -105,16 +105,12 @@ def _method_vs_engine(numeric: reduction.Canonical, states, results) -> dict:
     """Largest relative differences of ``M``, ``C q̇``, ``g`` (and ``C``) over the states."""
     worst = {"M": 0.0, "h": 0.0, "g": 0.0}
     worst_C = None
-    for s, ((q, qd, _), ref) in enumerate(zip(states, results)):
-        M = numeric.a[s].T                       # M[γ, α] = a_αγ
-        C = np.einsum("abg,b->ga", numeric.gamma[s], qd)   # C_γα = Σ_β Γ_αβ,γ q̇^β
-        h = C @ qd
-        g = -numeric.Q[s]
-        worst["M"] = max(worst["M"], relative_difference(M, ref.M))
-        worst["h"] = max(worst["h"], relative_difference(h, ref.h))
-        worst["g"] = max(worst["g"], relative_difference(g, ref.g))
+    ours = numeric.engine_terms([qd for _, qd, _ in states])
+    for s, ref in enumerate(results):
+        for term in ("M", "h", "g"):
+            worst[term] = max(worst[term], relative_difference(ours[term][s], getattr(ref, term)))
         if ref.C is not None:
-            worst_C = max(worst_C or 0.0, relative_difference(C, ref.C))
+            worst_C = max(worst_C or 0.0, relative_difference(ours["C"][s], ref.C))
     if worst_C is not None:
         worst["C"] = worst_C
     return worst

@@ -77,7 +77,7 @@ def _sample(robot, canonical_formed, n: int, tol: float) -> dict:
     q = np.array(SAMPLE_Q[:n])
     qd = np.array(SAMPLE_QD[:n])
     values = reduction.float_canonical(canonical_formed, q.reshape(1, n))
-    ours = {"M": values.a[0].T, "h": np.einsum("abg,a,b->g", values.gamma[0], qd, qd), "g": -values.Q[0]}
+    ours = {k: v[0] for k, v in values.engine_terms(qd.reshape(1, n)).items() if k != "C"}
     engines = {}
     for name in ENGINES:
         try:
