@@ -89,7 +89,8 @@ def environment() -> dict:
 # The files whose code decides a cell's result, besides the method's own file (asv's habit: results of
 # edited code never pass for results of the current code).
 _SHARED_SOURCES = ("methods/algebra.py", "methods/backends.py", "methods/base.py", "methods/dag.py",
-                   "methods/kinematics.py", "benchmarks/canonical.py", "benchmarks/cell.py", "benchmarks/reduction.py")
+                   "methods/kinematics.py", "methods/casadi_reader.py", "methods/casadi_rows.cpp",
+                   "benchmarks/canonical.py", "benchmarks/cell.py", "benchmarks/reduction.py")
 
 
 def source_hash(method: str) -> str:
@@ -165,24 +166,11 @@ def _values(canonical) -> dict:
     return {"a": canonical.a.tolist(), "gamma": canonical.gamma.tolist(), "Q": canonical.Q.tolist()}
 
 
-def _subgraph(graph, outputs):
-    from eombench.methods import dag
-
-    return dag.Graph(graph.op, graph.args, graph.value, list(outputs))
-
-
-def _counts(graph, outputs) -> tuple[int, int]:
-    from eombench.methods import dag
-
-    return dag.count_operations(_subgraph(graph, outputs))
-
-
-def _counts_by_kind(graph, outputs, prefix: str) -> dict:
-    """``{prefix}adds_after_cse`` … of :func:`~eombench.methods.dag.count_operations_by_kind`."""
-    from eombench.methods import dag
-
-    return {f"{prefix}{kind}_after_cse": count
-            for kind, count in dag.count_operations_by_kind(_subgraph(graph, outputs)).items()}
+def _count_fields(counts, prefix: str) -> dict:
+    """``{prefix}before_cse``, ``{prefix}after_cse``, ``{prefix}adds_after_cse`` … of
+    :class:`~eombench.methods.dag.OperationCounts`."""
+    return {f"{prefix}before_cse": counts.before_cse, f"{prefix}after_cse": counts.after_cse,
+            **{f"{prefix}{kind}_after_cse": count for kind, count in counts.by_kind().items()}}
 
 
 TARGETS = ("canonical", "tau")
@@ -243,19 +231,17 @@ def check_cell(cell: Formation) -> dict:
     residual_graph = b.graph(formed.residuals)
     # the inverse dynamics τ(q, q̇, q̈) as formed: the residuals at τ = 0 (on the graph, the same for all backends)
     inverse_dynamics = dag.with_zeros(residual_graph, [f"tau{k + 1}" for k in range(n)])
-    before, after = dag.count_operations(inverse_dynamics)
-    partial(ops_equations_before_cse=before, ops_equations_after_cse=after,
-            **_counts_by_kind(inverse_dynamics, inverse_dynamics.outputs, "ops_equations_"))
+    partial(**_count_fields(dag.count_operation_groups(inverse_dynamics, {"τ": inverse_dynamics.outputs})["τ"],
+                            "ops_equations_"))
     canonical_graph = None
     if form is not None:
         canonical_graph = b.graph([e for _, e in _entries(form)])
         canon = canonical_graph.outputs
         na, ng = n * n, n * n * (n + 1) // 2
-        before, after = _counts(canonical_graph, canon)
-        partial(ops_before_cse=before, ops_after_cse=after, **_counts_by_kind(canonical_graph, canon, "ops_"),
-                ops_a_after_cse=_counts(canonical_graph, canon[:na])[1],
-                ops_gamma_after_cse=_counts(canonical_graph, canon[na:na + ng])[1],
-                ops_Q_after_cse=_counts(canonical_graph, canon[na + ng:])[1])
+        counts = dag.count_operation_groups(canonical_graph, {
+            "all": canon, "a": canon[:na], "gamma": canon[na:na + ng], "Q": canon[na + ng:]})
+        partial(**_count_fields(counts["all"], "ops_"), **{
+            f"ops_{part}_after_cse": counts[part].after_cse for part in ("a", "gamma", "Q")})
     out["count_s"] = time.perf_counter() - start
 
     if cell.out["target"] == "tau":

@@ -660,21 +660,38 @@ def from_casadi(exprs: Sequence) -> Graph:
     CasADi's binary operations are written in the graph's terms, so they count
     as in the other backends: ``a − b`` is ``a + (−1)·b``, ``a / b`` is
     ``a · b⁻¹``, ``−a`` is ``(−1)·a``, ``2a`` (``twice``) is ``2·a``, ``a²`` is ``a**2``.
+
+    The instructions are read in bulk (:mod:`eombench.methods.casadi_reader`); when that
+    reader cannot, one by one (:func:`_casadi_walk`), which gives the same graph.
     """
     import casadi as ca
 
-    builder = GraphBuilder()
     exprs = [ca.SX(e) for e in exprs]
     if not exprs:
-        return builder.graph([])
+        return GraphBuilder().graph([])
+    f, names, n_outputs = _casadi_function(ca, exprs)
+    from .casadi_reader import graph_of_function
+
+    graph = graph_of_function(ca, f, names, n_outputs)
+    return graph if graph is not None else _casadi_walk(ca, f, names, n_outputs)
+
+
+def _casadi_function(ca, exprs):
+    """The SX function of the expressions (one dense vector of their symbols in, one dense
+    vector out; each instruction writes its own work entry), its input names, its output size."""
     out = ca.densify(ca.vertcat(*exprs))          # a structural zero is an entry too
     inputs = ca.symvar(out)
-    f = ca.Function("graph", [ca.vertcat(*inputs)] if inputs else [], [out])
-    names = [str(v) for v in inputs]
+    f = ca.Function("graph", [ca.vertcat(*inputs)] if inputs else [], [out], {"live_variables": False})
+    return f, [str(v) for v in inputs], out.numel()
+
+
+def _casadi_walk(ca, f, names: list[str], n_outputs: int) -> Graph:
+    """:func:`from_casadi` one instruction at a time, through casadi's accessors."""
+    builder = GraphBuilder()
     node = builder.node
     minus_one, two = node(CONST, value=-1), node(CONST, value=2)
     work: dict[int, int] = {}
-    outputs = [node(CONST, value=0)] * out.numel()
+    outputs = [node(CONST, value=0)] * n_outputs
     # the instructions are read through casadi's own functions, without the Python wrappers' overhead
     # (this loop runs once per instruction: millions for a large canonical form)
     instruction_id, instruction_input, instruction_output = _casadi_instruction_readers(ca)
@@ -812,19 +829,61 @@ def _node_costs(graph: Graph, k: int) -> tuple[int, int, int, int]:
     return 0, 0, 0, 0
 
 
-def _node_cost(graph: Graph, k: int) -> int:
-    return sum(_node_costs(graph, k))
+@dataclass(frozen=True)
+class OperationCounts:
+    """The operation counts of some outputs of a graph (see :func:`count_operations`):
+    ``before_cse`` as trees, ``after_cse`` each distinct subexpression once, and the latter
+    by kind (:func:`count_operations_by_kind`; they add up to ``after_cse``)."""
+
+    before_cse: int
+    after_cse: int
+    adds: int
+    muls: int
+    divs: int
+    calls: int
+
+    def by_kind(self) -> dict[str, int]:
+        return {kind: getattr(self, kind) for kind in OPERATION_KINDS}
 
 
-def _reachable(graph: Graph) -> list[bool]:
-    reachable = [False] * graph.size
-    for o in graph.outputs:
-        reachable[o] = True
-    for k in range(graph.size - 1, -1, -1):
-        if reachable[k]:
-            for c in graph.args[k]:
-                reachable[c] = True
-    return reachable
+def count_operation_groups(graph: Graph, groups: dict[str, Sequence[int]]) -> dict[str, OperationCounts]:
+    """:class:`OperationCounts` of each group of output nodes (e.g. the whole canonical form, and
+    ``a``, ``Γ``, ``Q`` apart), in one pass over the graph for all groups: each node's cost is
+    worked out once, and which groups reach a node is a bit mask pushed from parents to children."""
+    size = graph.size
+    ops, args = graph.op, graph.args
+    costs = [_node_costs(graph, k) for k in range(size)]
+    tree = [0] * size                                  # the node's cost written out as a tree
+    for k in range(size):
+        a = args[k]
+        t = sum(costs[k])
+        for c in a:
+            t += tree[c]
+        tree[k] = t
+    names = list(groups)
+    mask = [0] * size
+    for bit, name in enumerate(names):
+        for o in groups[name]:
+            mask[o] |= 1 << bit
+    for k in range(size - 1, -1, -1):
+        m = mask[k]
+        if m:
+            for c in args[k]:
+                mask[c] |= m
+    totals = {name: [0, 0, 0, 0] for name in names}
+    single = [(1 << bit, totals[name]) for bit, name in enumerate(names)]
+    for k in range(size):
+        m = mask[k]
+        if m and ops[k] not in (SYM, CONST):
+            cost = costs[k]
+            for bit, total in single:
+                if m & bit:
+                    total[0] += cost[0]
+                    total[1] += cost[1]
+                    total[2] += cost[2]
+                    total[3] += cost[3]
+    return {name: OperationCounts(sum(tree[o] for o in groups[name]), sum(totals[name]), *totals[name])
+            for name in names}
 
 
 def count_operations_by_kind(graph: Graph) -> dict[str, int]:
@@ -832,12 +891,7 @@ def count_operations_by_kind(graph: Graph) -> dict[str, int]:
     subtractions), ``muls`` (multiplications, with the squarings of integer powers), ``divs``
     (divisions: reciprocals of negative powers), ``calls`` (``sin``, ``cos``, non-integer powers).
     They add up to the ``after_cse`` count of :func:`count_operations`."""
-    totals = [0, 0, 0, 0]
-    for k, seen in enumerate(_reachable(graph)):
-        if seen:
-            for i, c in enumerate(_node_costs(graph, k)):
-                totals[i] += c
-    return dict(zip(OPERATION_KINDS, totals))
+    return count_operation_groups(graph, {"all": graph.outputs})["all"].by_kind()
 
 
 def count_operations(graph: Graph) -> tuple[int, int]:
@@ -850,16 +904,8 @@ def count_operations(graph: Graph) -> tuple[int, int]:
     ``x − y`` is one add), ``x**n`` the multiplications of
     repeated squaring (plus one division if ``n < 0``), ``sin``/``cos`` one call.
     """
-    tree = [0] * graph.size
-    reachable = _reachable(graph)
-    after = 0
-    for k in range(graph.size):
-        cost = _node_cost(graph, k)
-        tree[k] = cost + sum(tree[c] for c in graph.args[k])
-        if reachable[k]:
-            after += cost
-    before = sum(tree[o] for o in graph.outputs)
-    return before, after
+    counts = count_operation_groups(graph, {"all": graph.outputs})["all"]
+    return counts.before_cse, counts.after_cse
 
 
 # ---------------------------------------------------------------------------
@@ -876,7 +922,7 @@ def rational_angle(t) -> tuple:
 
 
 __all__ = ["ADD", "COS", "CONST", "Graph", "GraphBuilder", "MUL", "NotExact", "POW", "SIN", "SYM",
-           "OPERATION_KINDS", "count_operations", "count_operations_by_kind", "from_casadi", "from_symengine", "from_sympy", "rational_angle", "to_sympy", "with_zeros"]
+           "OPERATION_KINDS", "OperationCounts", "count_operation_groups", "count_operations", "count_operations_by_kind", "from_casadi", "from_symengine", "from_sympy", "rational_angle", "to_sympy", "with_zeros"]
 
 
 def to_program(graph: Graph, output_names: Sequence[str], *, shared_only: bool = True) -> list[str]:

@@ -459,6 +459,50 @@ def test_operation_counts_of_a_nested_product_and_of_unused_nodes():
     assert dag.count_operations(b.graph([total, xy])) == (5, 3)
 
 
+def _counts_by_walking(graph, outputs):
+    """A plain reference: the cost of every node reachable from ``outputs`` (a set walk) and of
+    the outputs written out as trees (a memoised recursion), by the same per-node rules."""
+    reached, stack = set(), list(outputs)
+    while stack:
+        k = stack.pop()
+        if k not in reached:
+            reached.add(k)
+            stack.extend(graph.args[k])
+    kinds = [sum(dag._node_costs(graph, k)[i] for k in reached) for i in range(4)]
+    tree: dict = {}
+
+    def written(k):
+        if k not in tree:
+            tree[k] = sum(dag._node_costs(graph, k)) + sum(written(c) for c in graph.args[k])
+        return tree[k]
+
+    return sum(written(o) for o in outputs), sum(kinds), kinds
+
+
+@pytest.mark.parametrize("robot, method", [("planar_2r", "lagrange"), ("chain:3", "newton_euler"),
+                                           ("chain:3", "dalembert")])
+def test_operation_counts_of_groups_in_one_pass_are_those_of_each_group(robot, method):
+    """The cell counts a, Γ, Q and the whole canonical form in one pass over the graph: each group
+    counts as if it were counted alone (shared nodes in every group that reaches them)."""
+    from eombench.benchmarks.canonical import _entries, canonical_form
+    from eombench.methods.registry import get_method
+    from eombench.robots.catalogue import get_robot
+
+    form = canonical_form(get_method(method).form(get_robot(robot).numeric(), "sympy"))
+    graph = dag.from_sympy([e for _, e in _entries(form)])
+    n = form.formed.robot.dof
+    na, ng = n * n, n * n * (n + 1) // 2
+    out = graph.outputs
+    groups = {"all": out, "a": out[:na], "gamma": out[na:na + ng], "Q": out[na + ng:], "a again": out[:na],
+              "one": out[-1:], "none": []}
+    counts = dag.count_operation_groups(graph, groups)
+    for name, outputs in groups.items():
+        before, after, kinds = _counts_by_walking(graph, outputs)
+        got = counts[name]
+        assert (got.before_cse, got.after_cse, [got.adds, got.muls, got.divs, got.calls]) == (before, after, kinds), name
+    assert counts["a"].after_cse + counts["gamma"].after_cse + counts["Q"].after_cse > counts["all"].after_cse > 0
+
+
 def test_hash_consing_makes_one_node_of_equal_subexpressions():
     graph = dag.from_sympy([x + y, y + x, sp.sin(x) * y, sp.sin(x) + y])
     assert graph.outputs[0] == graph.outputs[1]
