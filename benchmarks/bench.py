@@ -352,7 +352,7 @@ def compare_tau(tau, reference) -> tuple[float, str]:
 # ---------------------------------------------------------------------------
 
 
-ROW_FIELDS = ("source_hash", "dof", "terms", "equations_s", "canonical_s", "peak_rss_mb", "startup_s", "check_s",
+ROW_FIELDS = ("source_hash", "dof", "terms", "import_s", "equations_s", "canonical_s", "peak_rss_mb", "startup_s", "check_s",
               "count_s", "wall_s", "ops_before_cse", "ops_after_cse", "ops_equations_before_cse",
               "ops_equations_after_cse", "ops_a_after_cse", "ops_gamma_after_cse", "ops_Q_after_cse",
               *(f"ops_{kind}_after_cse" for kind in OPERATION_KINDS),
@@ -363,11 +363,15 @@ def make_row(plan: Plan, cell: Cell, result: dict, verdict: dict, dof: int, sour
     row = {"robot": cell.robot, "method": cell.method, "backend": cell.backend, "repetition": cell.repetition,
            "target": cell.target, "kind": plan.kind, "status": result.get("status", "error"), "run_id": plan.run_id,
            "timeout_s": plan.timeout, "check_timeout_s": plan.check_timeout, "memory_limit_mb": plan.memory_mb,
-           "tol": plan.tol, "peer": cell.method.startswith("sympy_")}
+           "tol": plan.tol, "peer": is_peer(cell.method)}
     for name in ROW_FIELDS:
         row[name] = result.get(name)
     row["source_hash"] = row["source_hash"] or source_hash
     row["dof"] = row["dof"] if row["dof"] is not None else dof
+    if row["terms"] is None and row["peer"]:           # a peer's row says what it forms, even if it did not
+        from .peers import PEERS
+
+        row["terms"] = PEERS[cell.method].terms
     row.update(verdict)
     row["finished"] = result.get("finished") or datetime.now(timezone.utc).isoformat(timespec="seconds")
     row.update(result.get("environment") or _parent_environment())
@@ -530,7 +534,7 @@ class Runner:
 
 def bench_plan(robots: list[str], methods: list[str], backends: list[str], repeat: int, target: str = "canonical",
                **options) -> Plan:
-    """Groups = the repetitions of each (robot, method, backend); peers only on sympy."""
+    """Groups = the repetitions of each (robot, method, backend); peers on their own backends only."""
     groups = []
     for robot in robots:
         for method in methods:
@@ -551,11 +555,20 @@ def scale_plan(family: str, sizes: list[int], methods: list[str], backends: list
 
 
 def _backends_of(method: str, backends: list[str]) -> list[str]:
+    """The backends of ``backends`` that ``method`` runs on: a peer its own, a method eombench's."""
+    from eombench.methods.backends import BACKENDS
+
     from .peers import PEERS
 
     if method in PEERS:
         return [b for b in backends if b in PEERS[method].backends]
-    return list(backends)
+    return [b for b in backends if b in BACKENDS]
+
+
+def is_peer(method: str) -> bool:
+    from .peers import PEERS
+
+    return method in PEERS
 
 
 # ---------------------------------------------------------------------------
@@ -617,6 +630,8 @@ def summary(frame):
         rows.append({
             "robot": robot, "dof": int(g.dof.dropna().iloc[0]) if g.dof.notna().any() else None,
             "method": method, "backend": backend, "target": target, "status": _tally(g.status), "runs": len(ok),
+            "terms": next((t for t in g.get("terms", []) if isinstance(t, str) and t), ""),
+            "import_s": median("import_s"),
             "equations_s": median("equations_s"), "canonical_s": median("canonical_s"),
             "canonical_s_spread": (ok.canonical_s.max() - ok.canonical_s.min()) if len(ok) > 1 else float("nan"),
             "peak_rss_mb": median("peak_rss_mb"),
@@ -628,6 +643,42 @@ def summary(frame):
             "equivalent": _all_equivalent(ok),
             "max_rel_error": ok.max_rel_error.max() if len(ok) else float("nan"),
             "error": next((e for e in g.error if isinstance(e, str) and e), ""),
+        })
+    return pd.DataFrame(rows)
+
+
+def peer_comparison(table):
+    """For each peer row of a :func:`summary` table (one robot and target): its formation beside the
+    fastest of eombench's (method, backend) rows forming the same terms — for a peer that forms ``τ``,
+    eombench's equations (10.9) (``equations_s``: the residuals, i.e. ``τ``); for one that forms
+    ``M, h, g`` or ``M`` and the forcing, eombench's full canonical form ``a, Γ, Q`` (``canonical_s``:
+    ``M = a``, ``h = Γ q̇ q̇``, ``g = −Q``, so eombench forms more) — and the operations after CSE of
+    its ``τ`` beside eombench's fewest."""
+    import pandas as pd
+
+    rows = []
+    if table is None or not len(table):
+        return pd.DataFrame(rows)
+    peers = table[table.method.map(is_peer)]
+    ours = table[~table.method.map(is_peer) & (table.status == "ok")]
+    for _, p in peers.iterrows():
+        same = "equations_s" if p.get("terms") == "τ" else "canonical_s"
+        candidates = ours[ours[same].notna()] if same in ours else ours.iloc[0:0]
+        best = candidates.sort_values(same).iloc[0] if len(candidates) else None
+        fewest = ours[ours.ops_equations_after_cse.notna()].sort_values("ops_equations_after_cse")
+        fewest = fewest.iloc[0] if len(fewest) else None
+        seconds = p.equations_s if p.status == "ok" else float("nan")
+        rows.append({
+            "robot": p.robot, "peer": p.method, "backend": p.backend, "terms": p.get("terms") or "",
+            "status": p.status, "seconds": seconds,
+            "ours": f"{best.method} on {best.backend}" if best is not None else "",
+            "ours_terms": "τ (equations (10.9))" if same == "equations_s" else "a, Γ, Q",
+            "ours_seconds": best[same] if best is not None else float("nan"),
+            "ratio": seconds / best[same] if best is not None and best[same] > 0 else float("nan"),
+            "peer_ops_tau": p.ops_equations_after_cse if p.status == "ok" else float("nan"),
+            "ours_fewest_ops_tau": fewest.ops_equations_after_cse if fewest is not None else float("nan"),
+            "ours_fewest": f"{fewest.method} on {fewest.backend}" if fewest is not None else "",
+            "error": p.error,
         })
     return pd.DataFrame(rows)
 

@@ -178,8 +178,11 @@ TARGETS = ("canonical", "tau")
 inverse dynamics ``τ(q, q̇, q̈)`` alone."""
 
 
-def _terms(target: str, peer: bool) -> str:
-    return "M, forcing" if peer else ("a, Γ, Q" if target == "canonical" else "τ")
+def _terms(target: str, formation) -> str:
+    """What the cell forms and times: a peer's own terms, else the target's."""
+    if getattr(formation, "peer", False):
+        return formation.terms
+    return "a, Γ, Q" if target == "canonical" else "τ"
 
 
 class Formation:
@@ -201,7 +204,9 @@ def form_cell(spec: dict) -> Formation:
     peer = bool(getattr(formation, "peer", False))
     _emit(PHASE_MARKER, {"phase": "formation"})
     formed = formation.form(robot, spec["backend"])
-    out: dict = {"dof": robot.dof, "target": target, "terms": _terms(target, peer), "equations_s": formed.seconds}
+    out: dict = {"dof": robot.dof, "target": target, "terms": _terms(target, formation), "equations_s": formed.seconds}
+    if peer:
+        out["import_s"] = formed.import_seconds          # the tool's import, timed apart from its formation
     form = None
     if target == "canonical" and not peer:
         start = time.perf_counter()
@@ -394,6 +399,8 @@ def _error_text(error: BaseException) -> str:
 
 
 def main() -> int:
+    from .peers import NOT_APPLICABLE, UNAVAILABLE, NotApplicable, PeerUnavailable
+
     _set_parent_death_signal()
     spec = json.loads(sys.stdin.read())
     if spec.get("parent") and os.getppid() != spec["parent"]:
@@ -404,7 +411,15 @@ def main() -> int:
             result = run_reference(spec)
             result["status"] = "ok"
         else:
-            cell = form_cell(spec)
+            try:
+                cell = form_cell(spec)
+            except (PeerUnavailable, NotApplicable) as why:     # a row that says so, not a failure
+                result = {"status": UNAVAILABLE if isinstance(why, PeerUnavailable) else NOT_APPLICABLE,
+                          "error": str(why), "check_status": "skipped", "source_hash": source_hash(spec["method"]),
+                          "environment": environment(),
+                          "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+                _emit(RESULT_MARKER, result)
+                return 0
             result = {**cell.out, "status": "ok"}
             _emit(PHASE_MARKER, {"phase": "check", "formed": cell.out})
             try:

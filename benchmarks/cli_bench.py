@@ -44,7 +44,10 @@ def _methods(text: str | None) -> list[str]:
 def _backends(text: str | None) -> list[str]:
     from eombench.methods.backends import BACKENDS
 
-    return _names(text, "--backends", list(BACKENDS), list(BACKENDS))
+    from .peers import PEER_ENGINES
+
+    known = list(BACKENDS) + list(PEER_ENGINES)
+    return _names(text, "--backends", known, known)
 
 
 def _robots(text: str) -> list[str]:
@@ -224,7 +227,7 @@ def _verdict(value) -> str:
 
 
 def print_bench_summary(table, console, store_path) -> None:
-    from .bench import formation_seconds
+    from .bench import formation_seconds, is_peer, peer_comparison
 
     for (robot, target), g in table.groupby(["robot", "target"], sort=False):
         what = "the canonical form (10.9)" if target == "canonical" else "the inverse dynamics τ"
@@ -246,13 +249,18 @@ def print_bench_summary(table, console, store_path) -> None:
                         _ops(r.ops_before_cse), _ops(r.ops_after_cse), _ops(r.ops_equations_after_cse), check,
                         _fmt(r.check_s), _verdict(r.equivalent))
         console.print(out)
-        ours = g[(~g.method.str.startswith("sympy_")) & (g.status == "ok") & g.canonical_s.notna()]
-        kane = g[(g.method == "sympy_kane") & (g.status == "ok")]
-        if len(ours) and len(kane):
+        ours = g[~g.method.map(is_peer) & (g.status == "ok") & g.canonical_s.notna()]
+        if len(ours):
             best = ours.sort_values("canonical_s").iloc[0]
-            ratio = kane.equations_s.iloc[0] / best.canonical_s
-            console.print(f"fastest full canonical form: {best.method} on {best.backend}, {best.canonical_s:.3g} s — "
-                          f"{ratio:,.0f}× faster than sympy_kane's mass matrix and forcing ({kane.equations_s.iloc[0]:.3g} s)")
+            console.print(f"fastest full canonical form: {best.method} on {best.backend}, {best.canonical_s:.3g} s")
+        for _, c in peer_comparison(g).iterrows():
+            if c.status != "ok":
+                console.print(f"peer {c.peer} ({c.terms}): {c.status}" + (f" — {escape(str(c.error))}" if c.error else ""))
+                continue
+            ops = (f"; τ after CSE {_ops(c.peer_ops_tau)} ops, eombench's fewest {_ops(c.ours_fewest_ops_tau)} "
+                   f"({c.ours_fewest})") if math.isfinite(c.peer_ops_tau) else ""
+            console.print(f"peer {c.peer} ({c.terms}) {c.seconds:.3g} s: {c.ratio:,.3g}× the time of eombench's fastest "
+                          f"{c.ours_terms}, {c.ours} ({c.ours_seconds:.3g} s){ops}")
     console.print(f"store: {store_path} (JSON lines; pandas.read_json(path, lines=True))")
 
 
@@ -286,10 +294,11 @@ def print_scale_summary(table, console, store_path, n_min: int) -> None:
 
 MethodsOption = Annotated[str | None, typer.Option("--methods", metavar="LIST", show_default=False,
                                                    help="Methods and peers, comma-separated (default: all four "
-                                                        "methods and the peers sympy_kane, sympy_lagrange).")]
+                                                        "methods and every peer; `eombench methods` lists them).")]
 BackendsOption = Annotated[str | None, typer.Option("--backends", metavar="LIST", show_default=False,
                                                     help="Symbolic backends, comma-separated (default: sympy, "
-                                                         "symengine, casadi). Peers run on sympy only.")]
+                                                         "symengine, casadi, and drake for its peer). Each peer "
+                                                         "runs on its own backend only.")]
 RepeatOption = Annotated[int, typer.Option("--repeat", metavar="R", help="Repetitions of each cell.")]
 MemoryOption = Annotated[float, typer.Option("--memory", metavar="MB",
                                              help="Resident-memory limit of one cell, in MB.")]

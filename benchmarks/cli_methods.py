@@ -31,12 +31,26 @@ def _method_list(text: str | None) -> list[str]:
 # ---------------------------------------------------------------------------
 
 
+def peer_entries() -> list[dict]:
+    """The peers as `eombench methods` lists them: name, title, backends, terms, available or why not."""
+    from .peers import PEERS
+
+    rows = []
+    for name, cls in PEERS.items():
+        reason = cls.unavailable()
+        rows.append({"name": name, "title": cls.title, "kind": "peer", "backends": list(cls.backends),
+                     "terms": cls.terms, "available": reason is None, "error": reason})
+    return rows
+
+
 @app.command("methods")
 def methods_command(json_output: JsonOption = False) -> None:
-    """List the derivation methods: name, title, the handout's equations, available or not (and why)."""
-    rows = [e.describe() for e in method_entries()]
+    """List the derivation methods and the peers: name, title, the handout's equations or the peer's terms,
+    available or not (and why)."""
+    rows = [{**e.describe(), "kind": "method"} for e in method_entries()]
+    peers = peer_entries()
     if json_output:
-        print_json(rows)
+        print_json(rows + peers)
         return
     table = Table(title="Derivation methods (each forms (10.9) its own way)")
     for column in ("name", "title", "equations", "available"):
@@ -44,6 +58,13 @@ def methods_command(json_output: JsonOption = False) -> None:
     for r in rows:
         table.add_row(r["name"], r["title"], ", ".join(r["equations"]),
                       "yes" if r["available"] else f"no: {r['error']}")
+    stdout_console().print(table)
+    table = Table(title="Peers (the tools in use today; their results go through the same check)")
+    for column in ("name", "title", "backend", "forms", "available"):
+        table.add_column(column)
+    for r in peers:
+        table.add_row(r["name"], r["title"], ", ".join(r["backends"]), r["terms"],
+                      "yes" if r["available"] else f"[yellow]unavailable[/yellow]: {r['error']}")
     stdout_console().print(table)
 
 

@@ -24,7 +24,13 @@ from eombench.benchmarks.bench import fit_growth, formation_seconds
 from . import literature
 
 KILLED_MARK = {"timeout": "x", "memory": "X", "error": "^", "skipped": "."}
-PEER_PREFIX = "sympy_"
+
+
+def is_peer(method: str) -> bool:
+    """A peer's row (the registry's peers, and the sympy.physics.mechanics peers of older stores)."""
+    from eombench.benchmarks.peers import PEERS
+
+    return method in PEERS or str(method).startswith("sympy_")
 CHECK_RAN_OUT = dict(marker="o", s=36, facecolors="none", linewidths=1.0, zorder=4)
 
 
@@ -56,7 +62,7 @@ def _check_ran_out(frame):
 
 
 def _label(method: str, backend: str) -> str:
-    return method if method.startswith(PEER_PREFIX) else f"{method} / {backend}"
+    return method if is_peer(method) else f"{method} / {backend}"
 
 
 def _with_growth(label: str, growth) -> str:
@@ -125,7 +131,7 @@ def _against_dof(frame, column, ylabel: str, title: str, fallback: str | None = 
         if fallback and (values.empty or values.isna().all()):
             values, used = _per_dof(g, fallback), fallback
         values = values.dropna()
-        style = "--" if method.startswith(PEER_PREFIX) else "-"
+        style = "--" if is_peer(method) else "-"
         label = _with_growth(_label(method, backend), fit_growth(values.index, values.values))
         line, = ax.loglog(values.index, values.values, style, marker="o", markersize=3, label=label)
         _mark_unfinished(ax, g, used, values, line.get_color(), seconds=column == "_seconds")
@@ -214,8 +220,9 @@ def robot_bars(frame, robot: str):
             status = f"formation {status}"                 # new stores: the formation itself was killed
         limit = g["timeout_s"].max() if "timeout_s" in g else float("nan")
         late = len(_check_ran_out(g))
-        rows.append((_label(method, backend) + (" (τ only)" if target == "tau" else ""),
-                     method.startswith(PEER_PREFIX), status,
+        terms = next((t for t in g.get("terms", []) if isinstance(t, str) and t), "") if is_peer(method) else ""
+        rows.append((_label(method, backend) + (f" ({terms})" if terms else "") + (" (τ only)" if target == "tau" else ""),
+                     is_peer(method), status,
                      ok.median() if len(ok) else (limit if math.isfinite(limit) else float("nan")),
                      (ok.min(), ok.max()) if len(ok) > 1 else None, late))
     rows.sort(key=lambda r: (r[3] if math.isfinite(r[3]) else math.inf))
@@ -240,8 +247,8 @@ def robot_bars(frame, robot: str):
     from matplotlib.ticker import NullFormatter
 
     ax.xaxis.set_minor_formatter(NullFormatter())
-    ax.set_xlabel("formation time (s), log scale: our methods a, Γ, Q (blue); peers M and forcing (orange)",
-                  fontsize=8)
+    ax.set_xlabel("formation time (s), log scale: our methods a, Γ, Q (blue); peers (orange) their own terms: "
+                  "τ, or M, h, g, or M and forcing", fontsize=8)
     ax.set_title(f"{robot}: formation time, median over repetitions (bars: min–max)", fontsize=10)
     ax.set_axisbelow(True)                             # the grid behind the bars
     ax.grid(True, axis="x", which="both", alpha=0.3)
@@ -258,7 +265,7 @@ def equivalence_tables(frame, robot: str):
 
     frame = _current(frame)
     frame = frame[(frame.robot == robot) & (frame.status == "ok")]
-    methods = sorted(frame.method.unique(), key=lambda m: (m.startswith(PEER_PREFIX), m))
+    methods = sorted(frame.method.unique(), key=lambda m: (is_peer(m), m))
     prints = {m: [np.asarray(p, dtype=float) for p in frame[frame.method == m].get("fingerprint", pd.Series())
                   if isinstance(p, list)] for m in methods}
     pairwise = pd.DataFrame(np.nan, index=methods, columns=methods)

@@ -134,9 +134,19 @@ def _fill_new_columns(frame) -> None:
     frame["check_status_derived"] = derived
     frame["check_status"] = [(_from_equivalent(e) if d else str(c))
                              for c, e, d in zip(frame["check_status"], frame["equivalent"], derived)]
-    frame["terms"] = [
-        (("M, forcing" if str(m).startswith("sympy_") else "τ" if t == "tau" else "a, Γ, Q") if _missing(x) else x)
-        for x, m, t in zip(frame["terms"], frame["method"], frame["target"])]
+    frame["terms"] = [(_default_terms(m, t) if _missing(x) else x)
+                      for x, m, t in zip(frame["terms"], frame["method"], frame["target"])]
+
+
+def _default_terms(method: str, target: str) -> str:
+    """What a row of an older store formed: a peer its own terms, a method its target's."""
+    from eombench.benchmarks.peers import PEERS
+
+    if method in PEERS:
+        return PEERS[method].terms
+    if str(method).startswith("sympy_"):
+        return "M, forcing"
+    return "τ" if target == "tau" else "a, Γ, Q"
 
 
 def current(frame):

@@ -140,7 +140,7 @@ def _robot_table(g) -> list[dict]:
         note = next((t for t in list(c.check) + list(c.error) if isinstance(t, str) and t), "")
         equivalent = _equivalent(ok)
         formed = next((t for t in c.get("terms", []) if isinstance(t, str) and t),
-                      "M, forcing" if method.startswith(plots.PEER_PREFIX) else "τ" if target == "tau" else "a, Γ, Q")
+                      "M, forcing" if plots.is_peer(method) else "τ" if target == "tau" else "a, Γ, Q")
         rows.append({
             "method": method, "backend": backend, "formed": formed, "status": status, "runs": len(ok),
             "a, Γ, Q s (median)": _fmt(ok.canonical_s.median()) if ok.canonical_s.notna().any() else "–",
@@ -156,6 +156,29 @@ def _robot_table(g) -> list[dict]:
             "_rank": ok._seconds.median() if len(ok) else math.inf,
         })
     rows.sort(key=lambda r: (r["_rank"] if math.isfinite(r["_rank"]) else math.inf))
+    return rows
+
+
+PEER_NOTE = ("like with like: a peer that forms τ beside eombench's fastest equations (10.9) (their residuals are τ); "
+             "one that forms M, h, g (or M and the forcing) beside eombench's fastest full canonical form a, Γ, Q "
+             "(M = a, h = Γ q̇ q̇, g = −Q: eombench forms more). No peer forms the Christoffel symbols. Operations of "
+             "τ after CSE by the same counter for every row.")
+
+
+def _peer_table(g) -> list[dict]:
+    """The peers of one robot beside eombench's fastest row for the same terms."""
+    from eombench.benchmarks.bench import peer_comparison, summary
+
+    rows = []
+    for _, c in peer_comparison(summary(g)).iterrows():
+        ok = c.status == "ok"
+        rows.append({"peer": c.peer, "backend": c.backend, "forms": c.terms, "status": c.status,
+                     "peer s": _fmt(c.seconds) if ok else "–", "eombench's fastest": c.ours,
+                     "for": c.ours_terms, "eombench s": _fmt(c.ours_seconds),
+                     "peer time / eombench's": _fmt(c.ratio, ",.3g") if ok else "–",
+                     "peer τ ops after CSE": _fmt(c.peer_ops_tau, ",.0f") if ok else "–",
+                     "eombench's fewest τ ops": _fmt(c.ours_fewest_ops_tau, ",.0f"),
+                     "note": "" if ok else str(c.error or "")})
     return rows
 
 
@@ -244,7 +267,8 @@ def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
         figures = [Figure(f"{safe}_times", f"{robot}: formation time", plots.robot_bars(frame, robot)),
                    Figure(f"{safe}_equivalence", f"{robot}: equivalence matrix",
                           plots.equivalence_matrix(frame, robot, tol))]
-        report.robots.append({"name": robot, "dof": dof, "table": _robot_table(g), "figures": figures})
+        report.robots.append({"name": robot, "dof": dof, "table": _robot_table(g), "peers": _peer_table(g),
+                              "figures": figures})
     on_chains = now[now.robot.str.startswith("chain:")]
     chains = plots._target(on_chains, "canonical")
     if chains.dof.nunique() >= 3:
@@ -324,7 +348,7 @@ def _html_figure(f: Figure) -> str:
     return f"<img alt='{html.escape(f.title)}' src='data:image/png;base64,{data}'>"
 
 
-NUMERIC = {"runs", "a, Γ, Q s (median)", "spread s", "equations s", "ops a,Γ,Q", "ops a,Γ,Q after CSE",
+NUMERIC = {"peer s", "eombench s", "peer time / eombench's", "peer τ ops after CSE", "eombench's fewest τ ops", "runs", "a, Γ, Q s (median)", "spread s", "equations s", "ops a,Γ,Q", "ops a,Γ,Q after CSE",
            "ops τ after CSE", "vs engines", "largest N", "s at largest N", "time exponent", "size exponent", "cells",
            "× at N = 6", "+ at N = 6", "× exponent", "+ exponent", "× at n = 6", "+ at n = 6"}
 GROWTH_NOTE = ("exponent k of t ≈ c·N^k and ops ≈ c·N^k, least squares in log-log over N ≥ 3, with its 95 % "
@@ -341,8 +365,8 @@ def to_html(report: Report) -> str:
              "<h1>eombench — formation of the equations of motion (10.9): comparison report</h1>",
              f"<p class='muted'>generated {html.escape(report.generated)} from "
              f"{html.escape(', '.join(report.stores))}. Time of a cell: our methods form the full canonical form "
-             "a, Γ, Q; the peers (sympy.physics.mechanics) form the mass matrix and forcing only and give no "
-             "Christoffel symbols. Every cell ran in a fresh process.</p>"]
+             "a, Γ, Q; each peer forms its own terms (τ, or M, h, g, or the mass matrix and forcing) and none gives "
+             "the Christoffel symbols. Every cell ran in a fresh process.</p>"]
     if report.problems:
         parts.append("<h2>Problems reading the stores</h2><ul>" + "".join(
             f"<li class='warn'>{html.escape(p)}</li>" for p in report.problems) + "</ul>")
@@ -354,6 +378,9 @@ def to_html(report: Report) -> str:
         parts.append(f"<h2 id='{html.escape(robot['name'])}'>{html.escape(robot['name'])} "
                      f"({robot['dof']} DoF)</h2>")
         parts.append(_html_table(robot["table"], SUMMARY_COLUMNS, NUMERIC))
+        if robot.get("peers"):
+            parts.append("<h3>The peers beside eombench</h3>"
+                         f"<p class='muted'>{html.escape(PEER_NOTE)}</p>" + _html_table(robot["peers"], numeric=NUMERIC))
         parts += [f"<h3>{html.escape(f.title)}</h3>" + _html_figure(f) for f in robot["figures"]]
     if report.growth:
         parts.append("<h2>Growth with the number of joints (random chains)</h2>")
@@ -393,7 +420,7 @@ def _md_table(rows: list[dict], columns=None) -> str:
 def to_markdown(report: Report) -> str:
     parts = ["# eombench comparison report\n",
              f"Generated {report.generated} from {', '.join(report.stores)}. Our methods: time of the full "
-             "canonical form a, Γ, Q; peers (sympy.physics.mechanics): mass matrix and forcing only.\n"]
+             "canonical form a, Γ, Q; peers: their own terms (τ, or M, h, g, or mass matrix and forcing).\n"]
     if report.problems:
         parts.append("## Problems reading the stores\n\n" + "".join(f"- {p}\n" for p in report.problems))
     parts.append("## Runs\n\n" + _md_table(report.runs))
@@ -401,6 +428,8 @@ def to_markdown(report: Report) -> str:
         parts.append("## Failures\n\n" + "".join(f"- {f}\n" for f in report.failures))
     for robot in report.robots:
         parts.append(f"## {robot['name']} ({robot['dof']} DoF)\n\n" + _md_table(robot["table"], SUMMARY_COLUMNS))
+        if robot.get("peers"):
+            parts.append(f"### The peers beside eombench\n\n{PEER_NOTE}\n\n" + _md_table(robot["peers"]))
         parts += [f"![{f.title}](figures/{f.name}.png)\n" for f in robot["figures"]]
     if report.growth:
         parts.append("## Growth with the number of joints\n\n" + f"{GROWTH_NOTE}.\n\n" + _md_table(report.growth["table"]))

@@ -69,6 +69,21 @@ def _urdf(path: Callable[[], Path], *, name: str, fixed: tuple[str, ...] = ()) -
     return build
 
 
+def _with_dh_table(build: Callable[[], Robot], filename: str) -> Callable[[], Robot]:
+    """``build``'s robot carrying the DH table of ``filename`` as its equivalent DH description
+    (:attr:`~eombench.robots.model.DHTable.same_frames` false), for the tools that read only DH."""
+    def built() -> Robot:
+        from dataclasses import replace
+
+        from .dh import load_dh_file
+
+        robot = build()
+        table = load_dh_file(DATA / filename, name=robot.name).dh
+        return replace(robot, dh=replace(table, same_frames=False))
+
+    return built
+
+
 def _dh_file(filename: str, *, name: str) -> Callable[[], Robot]:
     def build() -> Robot:
         from .dh import load_dh_file
@@ -123,7 +138,7 @@ CATALOGUE: tuple[CatalogueEntry, ...] = (
         "puma560", 6, "RRRRRR",
         "PUMA 560, Armstrong, Khatib & Burdick (1986) via Corke's Robotics Toolbox (Puma560); "
         "robots/data/puma560.urdf (DH table: puma560_dh.yaml)",
-        _urdf(lambda: DATA / "puma560.urdf", name="puma560")),
+        _with_dh_table(_urdf(lambda: DATA / "puma560.urdf", name="puma560"), "puma560_dh.yaml")),
     CatalogueEntry(
         "ur5", 6, "RRRRRR",
         "example-robot-data: ur_description/urdf/ur5_robot.urdf",

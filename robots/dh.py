@@ -60,8 +60,8 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import sympy as sp
 
-from .model import (IDENTITY3, PRISMATIC, REVOLUTE, STANDARD_GRAVITY, ZERO3, Joint, Link, Mat3, ModelError,
-                    Robot, Scalar, Vec3, _add, _matmul, _matvec, _transpose, check_inertial, validate)
+from .model import (IDENTITY3, PRISMATIC, REVOLUTE, STANDARD_GRAVITY, ZERO3, DHRow, DHTable, Joint, Link, Mat3,
+                    ModelError, Robot, Scalar, Vec3, _add, _matmul, _matvec, _transpose, check_inertial, validate)
 
 CONVENTIONS = ("standard", "modified")
 REQUIRED_COLUMNS = ("type", "a", "alpha", "d", "theta", "mass", "com", "inertia")
@@ -351,7 +351,8 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
     Returns
     -------
     Robot
-        Validated; link frame ``i`` is the frame right after joint ``i``'s motion.
+        Validated; link frame ``i`` is the frame right after joint ``i``'s motion.  The table itself,
+        as given, is kept in ``Robot.dh`` (:class:`~eombench.robots.model.DHTable`).
 
     Raises
     ------
@@ -402,8 +403,11 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
     if duplicates:
         raise ModelError(f"joint name(s) {', '.join(repr(n) for n in duplicates)} used more than once",
                          source=where, element="joints")
+    dh = DHTable(convention, tuple(DHRow(row.type, _tidy(row.a), _tidy(row.alpha), _tidy(row.d), _tidy(row.theta),
+                                         _tidy(row.mass), _tidy_vec(row.com), _tidy_mat(row.inertia))
+                                   for row in table))
     robot = Robot(name, tuple(links), tuple(joints), gravity=_tidy_vec(gravity_vector), parameters=defaults,
-                  source=source)
+                  source=source, dh=dh)
     return validate(robot)
 
 

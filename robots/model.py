@@ -237,12 +237,50 @@ class Joint:
 
 
 @dataclass(frozen=True)
+class DHRow:
+    """One row of the Denavit–Hartenberg table a robot was read from (:func:`~eombench.robots.dh.from_dh`),
+    as given: ``theta`` (revolute) or ``d`` (prismatic) is the offset added to the joint coordinate, and the
+    centre of mass and the inertia about it are in DH link frame ``i`` of the table's convention."""
+
+    type: str
+    a: Scalar
+    alpha: Scalar
+    d: Scalar
+    theta: Scalar
+    mass: Scalar
+    com: Vec3
+    inertia: Mat3
+
+
+@dataclass(frozen=True)
+class DHTable:
+    """A robot's Denavit–Hartenberg table: ``convention`` (``'standard'`` or ``'modified'``) and one
+    :class:`DHRow` per joint, base to tip.  Kept for tools that read only DH tables."""
+
+    convention: str
+    rows: tuple[DHRow, ...]
+    same_frames: bool = True
+    """``False``: the table is the robot's equivalent DH description, attached to a robot read from
+    another file (the catalogue's URDF PUMA 560 and ``puma560_dh.yaml``): same joints and joint
+    coordinates, its own link frames.  A tool that reads it forms the same dynamics in the same ``q``
+    — which the benchmark's check against the reference confirms or refutes, entry by entry."""
+
+    def map_scalars(self, f) -> "DHTable":
+        vec = lambda v: tuple(f(x) for x in v)  # noqa: E731
+        return replace(self, rows=tuple(
+            replace(r, a=f(r.a), alpha=f(r.alpha), d=f(r.d), theta=f(r.theta), mass=f(r.mass), com=vec(r.com),
+                    inertia=tuple(vec(row) for row in r.inertia)) for r in self.rows))
+
+
+@dataclass(frozen=True)
 class Robot:
     """A kinematic tree on a fixed base, with one coordinate per moving joint.
 
     Invariants (checked by :func:`validate`): ``links[0]`` is the base;
     ``joints[k].child == k + 1`` and ``joints[k].parent <= k`` (topological
     order); every moving link has positive mass and a physically valid inertia.
+    ``dh`` is the Denavit–Hartenberg table of a robot read from one (else ``None``);
+    it is not part of the model's identity (links and joints are).
     """
 
     name: str
@@ -251,6 +289,7 @@ class Robot:
     gravity: Vec3 = STANDARD_GRAVITY
     parameters: dict = field(default_factory=dict, compare=False, hash=False)
     source: str = ""
+    dh: DHTable | None = field(default=None, compare=False)
 
     # -- sizes and structure -------------------------------------------------
     @property
@@ -319,7 +358,8 @@ class Robot:
             replace(j, axis=vec(j.axis), origin_xyz=vec(j.origin_xyz), origin_rotation=mat(j.origin_rotation))
             for j in self.joints
         )
-        return replace(self, links=links, joints=joints, gravity=vec(self.gravity))
+        dh = self.dh.map_scalars(f) if self.dh is not None else None
+        return replace(self, links=links, joints=joints, gravity=vec(self.gravity), dh=dh)
 
     def numeric(self, values: dict | None = None) -> "Robot":
         """The robot with every symbol replaced by a float (defaults from :attr:`parameters`).

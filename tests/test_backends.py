@@ -13,7 +13,7 @@ from eombench.benchmarks import reduction
 from eombench.benchmarks.canonical import canonical_form
 from eombench.benchmarks.cell import evaluate_form
 from eombench.benchmarks.compare import relative_difference
-from eombench.benchmarks.peers import PEERS, get_peer
+from eombench.benchmarks.peers import get_peer
 from eombench.methods import dag
 from eombench.methods.algebra import BackendLimitation
 from eombench.methods.backends import BACKENDS, get_backend
@@ -119,7 +119,7 @@ def _peer_agrees_exactly(peer: str, robot) -> None:
     assert reduction.agreement(x, y, points)["equal"]
 
 
-@pytest.mark.parametrize("peer", list(PEERS))
+@pytest.mark.parametrize("peer", ["sympy_kane", "sympy_lagrange"])      # exact rationals: the sympy peers
 def test_peers_reduce_to_form_10_9_and_equal_newton_euler_exactly_on_planar_2r(peer):
     _peer_agrees_exactly(peer, get_robot("planar_2r").exact())
 

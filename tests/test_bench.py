@@ -66,7 +66,8 @@ def test_bench_writes_a_store_pandas_reads_with_one_call(small_run):
     assert (ours.canonical_s >= ours.equations_s).all() and ours.ops_after_cse.gt(0).all()
     assert (ours.ops_after_cse <= ours.ops_before_cse).all()
     assert frame[frame.method == "sympy_kane"].canonical_s.isna().all()    # the peers give no Christoffel symbols
-    assert "planar_2r" in result.stdout and "faster than sympy_kane" in result.stdout
+    assert "planar_2r" in result.stdout and "peer sympy_kane (M, forcing)" in result.stdout
+    assert "the time of eombench's fastest a, Γ, Q" in result.stdout
     for engine in ("pinocchio", "mujoco", "pybullet"):            # every cell beside every engine
         assert frame[f"vs_{engine}"].lt(1e-9).all(), engine
     assert frame.fingerprint.map(len).eq(3 * 3 * 2).all()
@@ -136,19 +137,20 @@ def test_a_cell_over_its_time_limit_is_killed_and_recorded_as_timeout_soon_after
 
 
 def test_a_check_over_its_own_limit_keeps_the_formation_and_its_counts_and_does_not_stop_the_group(tmp_path):
-    # chain:12 on casadi forms in ~0.2 s and its check takes ~1 s: a 0.1 s check limit cuts the check only
-    plan = Plan("scale", [[Cell("chain:11", "newton_euler", "casadi"), Cell("chain:12", "newton_euler", "casadi")]],
-                timeout=120, memory_mb=8000, check_timeout=0.1)
+    # chain:16 on casadi forms in ~0.4 s and its check takes ~1 s, of which the count of τ is the first
+    # 0.05 s: a 0.4 s check limit cuts the check only, after that count
+    plan = Plan("scale", [[Cell("chain:15", "newton_euler", "casadi"), Cell("chain:16", "newton_euler", "casadi")]],
+                timeout=120, memory_mb=8000, check_timeout=0.4)
     rows = _run_plan(plan, tmp_path)
     assert [r["status"] for r in rows] == ["ok", "ok"]                 # no formation timeout, nothing skipped
     assert [r["check_status"] for r in rows] == ["timeout", "timeout"]
     for r in rows:
         assert r["equivalent"] is None and "the formation had finished" in r["check"]
-        assert r["canonical_s"] > 0 and r["equations_s"] > 0 and r["check_s"] >= 0.1
+        assert r["canonical_s"] > 0 and r["equations_s"] > 0 and r["check_s"] >= 0.4
         assert r["ops_equations_after_cse"] > 0                        # what was counted before the limit is kept
     summary = scale_summary(load(tmp_path))
     (row,) = summary.to_dict(orient="records")
-    assert row["n_max"] == 12 and row["stopped"] == "" and row["check"] == "check timeout at N = 11, 12"
+    assert row["n_max"] == 16 and row["stopped"] == "" and row["check"] == "check timeout at N = 15, 16"
 
 
 def test_the_summary_says_which_limit_ran_out():

@@ -44,10 +44,18 @@ def test_methods_json_lists_every_method_with_its_availability():
     assert result.exit_code == 0, result.output
     rows = json.loads(result.stdout)
     assert isinstance(rows, list) and rows
-    for row in rows:
-        assert set(row) == {"name", "title", "equations", "origin", "available", "error"}
+    methods = [r for r in rows if r["kind"] == "method"]
+    peers = [r for r in rows if r["kind"] == "peer"]
+    assert len(methods) + len(peers) == len(rows)
+    for row in methods:
+        assert set(row) == {"name", "title", "equations", "origin", "available", "error", "kind"}
         assert isinstance(row["equations"], list) and isinstance(row["available"], bool)
         assert (row["error"] is None) == row["available"]
+    for row in peers:
+        assert set(row) == {"name", "title", "kind", "backends", "terms", "available", "error"}
+        assert row["terms"] in ("τ", "M, h, g", "M, forcing") and row["backends"]
+        assert (row["error"] is None) == row["available"]
+    assert {"sympy_kane", "urdf2casadi", "adam_casadi"} <= {r["name"] for r in peers}
     (newton_euler,) = [r for r in rows if r["name"] == "newton_euler"]
     assert newton_euler["available"] and newton_euler["origin"] == "built-in"
     assert newton_euler["title"].startswith("Newton–Euler")

@@ -1,4 +1,4 @@
-"""Peers: what a user would pick instead, formed from the same robot model.
+"""The ``sympy.physics.mechanics`` peers: what a sympy user would pick, formed from the same robot model.
 
 ``sympy_kane`` and ``sympy_lagrange`` build the robot in
 ``sympy.physics.mechanics`` (reference frames oriented by each joint's fixed
@@ -21,10 +21,12 @@ import time
 
 import sympy as sp
 
-from eombench.methods.algebra import Backend
-from eombench.methods.base import Formed, FormationMethod
+from eombench.methods.backends import get_backend
+from eombench.methods.base import Formed
 from eombench.methods.kinematics import coordinates
 from eombench.robots.model import Robot
+
+from . import Peer
 
 PEER_BACKEND = "sympy"
 
@@ -94,36 +96,32 @@ def _residuals(M, F, replace: dict, qdd: list) -> list:
     return [sum((rebuilt(M[g, a]) * qdd[a] for a in range(n)), sp.S.Zero) - rebuilt(F[g]) for g in range(n)]
 
 
-class _Peer(FormationMethod):
+class _Peer(Peer):
     backends = (PEER_BACKEND,)
-    peer = True
+    terms = "M, forcing"
+    modules = ("sympy.physics.mechanics",)
+    install = "sympy"
 
-    def _form(self, robot: Robot, backend: Backend) -> Formed:
-        if backend.name != PEER_BACKEND:
-            raise ValueError(f"the peer '{self.name}' runs on sympy only, not on {backend.name}")
+    def _peer_form(self, robot: Robot):
+        backend = get_backend(PEER_BACKEND)
         x = coordinates(backend, robot.dof)
         start = time.perf_counter()
         model = _MechanicsModel(robot, x.tau)
         M, F = self._mass_matrix_and_forcing(model)
-        seconds = time.perf_counter() - start
+        return (backend, x, model, M, F), time.perf_counter() - start
+
+    def _residuals(self, robot: Robot, result) -> Formed:
+        backend, x, model, M, F = result
         t = sp.Symbol("t")
-        n = robot.dof
         replace = {}
-        for i in range(n):
+        for i in range(robot.dof):
             replace[model.q[i]] = x.q[i]
             replace[self._speed(model, i)] = x.qd[i]
             replace[self._speed(model, i).diff(t)] = x.qdd[i]
             replace[model.q[i].diff(t)] = x.qd[i]
         E = _residuals(M, F, replace, x.qdd)
-        formed = Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=E,
-                        intermediates={"mass_matrix": M, "forcing": F})
-        formed.peer_seconds = seconds
-        return formed
-
-    def form(self, robot: Robot, backend: Backend | str = PEER_BACKEND) -> Formed:
-        formed = super().form(robot, backend)
-        formed.seconds = formed.peer_seconds     # M and F only, not the rewriting into residuals
-        return formed
+        return Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=E,
+                      intermediates={"mass_matrix": M, "forcing": F})
 
     def _speed(self, model, i):
         raise NotImplementedError
@@ -170,11 +168,4 @@ def _is_gravity(load, model) -> bool:
     return any(load[0] is body.masscenter for body in model.bodies)
 
 
-PEERS: dict[str, type[_Peer]] = {"sympy_kane": KanePeer, "sympy_lagrange": LagrangePeer}
-
-
-def get_peer(name: str) -> _Peer:
-    return PEERS[name]()
-
-
-__all__ = ["PEERS", "KanePeer", "LagrangePeer", "get_peer"]
+PEERS = [KanePeer, LagrangePeer]
