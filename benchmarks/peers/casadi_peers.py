@@ -2,7 +2,8 @@
 
 Both read the robot's exported URDF (:func:`eombench.robots.export.to_urdf`, the
 model every engine and method sees) and return ``casadi.Function`` objects built on
-SX symbols; what is timed is the tool's work from the URDF text to those functions.
+SX symbols; what is timed is the tool's work from the URDF text (written before the clock
+starts) to those functions.
 Evaluating them on eombench's own SX symbols and writing the residuals is not timed.
 
 * ``urdf2casadi`` — ``URDFparser.get_inverse_dynamics_rnea(root, tip, gravity)``:
@@ -83,16 +84,17 @@ class Urdf2casadiRNEA(_CasadiPeer):
             return "urdf2casadi forms one chain from a root to a tip link; this robot branches"
         return None
 
-    def _parser(self, robot: Robot):
+    def _parser(self, urdf: str):
         from urdf2casadi.urdfparser import URDFparser
 
         parser = URDFparser(func_opts={})            # no just-in-time compilation (module docstring)
-        parser.from_string(_urdf(robot))
+        parser.from_string(urdf)
         return parser
 
     def _peer_form(self, robot: Robot):
+        urdf = _urdf(robot)                          # the model, written before the clock starts
         start = time.perf_counter()
-        parser = self._parser(robot)
+        parser = self._parser(urdf)
         root, tip = _root_and_tip(robot)
         tau = parser.get_inverse_dynamics_rnea(root, tip, gravity=list(map(float, robot.gravity)))
         return {"tau": tau}, time.perf_counter() - start
@@ -110,8 +112,9 @@ class Urdf2casadiCRBA(Urdf2casadiRNEA):
     terms = "M, h, g"
 
     def _peer_form(self, robot: Robot):
+        urdf = _urdf(robot)
         start = time.perf_counter()
-        parser = self._parser(robot)
+        parser = self._parser(urdf)
         root, tip = _root_and_tip(robot)
         M = parser.get_inertia_matrix_crba(root, tip)
         h = parser.get_coriolis_rnea(root, tip)
@@ -139,8 +142,9 @@ class AdamCasadi(_CasadiPeer):
         from adam.casadi import KinDynComputations
 
         gravity = np.array([*map(float, robot.gravity), 0.0, 0.0, 0.0])
+        urdf = _urdf(robot)
         start = time.perf_counter()
-        kindyn = KinDynComputations(_urdf(robot), [j.name for j in robot.joints], gravity=gravity)
+        kindyn = KinDynComputations(urdf, [j.name for j in robot.joints], gravity=gravity)
         functions = {"M": kindyn.mass_matrix_fun(), "h": kindyn.bias_force_fun(), "g": kindyn.gravity_term_fun()}
         return functions, time.perf_counter() - start
 
