@@ -219,6 +219,8 @@ def robot_bars(frame, robot: str):
         if status in ("timeout", "memory") and "check_status_derived" in g and not g.check_status_derived.all():
             status = f"formation {status}"                 # new stores: the formation itself was killed
         limit = g["timeout_s"].max() if "timeout_s" in g else float("nan")
+        if status in ("unavailable", "not applicable"):    # never ran: no bar up to a limit it never met
+            limit = float("nan")
         late = len(_check_ran_out(g))
         terms = next((t for t in g.get("terms", []) if isinstance(t, str) and t), "") if is_peer(method) else ""
         rows.append((_label(method, backend) + (f" ({terms})" if terms else "") + (" (τ only)" if target == "tau" else ""),
