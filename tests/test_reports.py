@@ -37,8 +37,8 @@ def store(tmp_path_factory):
     scale = eombench("scale", "--n", "1..4", "--methods", "newton_euler", "--backends", "casadi,symengine",
                      "--out", str(out), "--quiet")
     assert scale.returncode == 0, scale.stderr
-    # the Lagrange peer forms planar_2r in about a second: a 0.3 s limit on the formation kills it
-    killed = eombench("bench", "--robots", "planar_2r", "--methods", "sympy_lagrange", "--backends", "sympy",
+    # the Lagrange peer forms puma560 in about a minute and a half: a 0.3 s limit on the formation kills it
+    killed = eombench("bench", "--robots", "puma560", "--methods", "sympy_lagrange", "--backends", "sympy",
                       "--repeat", "2", "--timeout", "0.3", "--out", str(out), "--quiet")
     assert killed.returncode == 0, killed.stderr
     return out
@@ -94,9 +94,10 @@ def test_the_report_shows_every_cell_including_the_killed_ones(store, tmp_path):
                  "newton_euler", "casadi", "symengine"):
         assert text in page and text in md, text
     assert "http://" not in page and "https://" not in page and "<script" not in page     # opens offline
-    assert page.count("<img ") == 4 and page.count("data:image/png;base64,") == 4
+    assert page.count("<img ") == 6 and page.count("data:image/png;base64,") == 6
     assert sorted(p.name for p in (tmp_path / "figures").iterdir()) == [
-        "growth_size.png", "growth_time.png", "planar_2r_equivalence.png", "planar_2r_times.png"]
+        "growth_size.png", "growth_time.png", "planar_2r_equivalence.png", "planar_2r_times.png",
+        "puma560_equivalence.png", "puma560_times.png"]                  # the killed cell's robot has its own
     assert (tmp_path / "figures.pdf").read_bytes().startswith(b"%PDF")
 
 
