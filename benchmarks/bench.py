@@ -661,12 +661,12 @@ def peer_comparison(table):
         return pd.DataFrame(rows)
     peers = table[table.method.map(is_peer)]
     ours = table[~table.method.map(is_peer) & (table.status == "ok")]
+    fewest = ours[ours.ops_equations_after_cse.notna()].sort_values("ops_equations_after_cse")
+    fewest = fewest.iloc[0] if len(fewest) else None
     for _, p in peers.iterrows():
         same = "equations_s" if p.get("terms") == "τ" else "canonical_s"
         candidates = ours[ours[same].notna()] if same in ours else ours.iloc[0:0]
         best = candidates.sort_values(same).iloc[0] if len(candidates) else None
-        fewest = ours[ours.ops_equations_after_cse.notna()].sort_values("ops_equations_after_cse")
-        fewest = fewest.iloc[0] if len(fewest) else None
         seconds = p.equations_s if p.status == "ok" else float("nan")
         rows.append({
             "robot": p.robot, "peer": p.method, "backend": p.backend, "terms": p.get("terms") or "",

@@ -398,9 +398,29 @@ def _error_text(error: BaseException) -> str:
     return f"{type(error).__name__}: {error}{where}"
 
 
-def main() -> int:
+def _run_cell(spec: dict) -> dict:
+    """Formation, then check; a peer that cannot run here (unavailable, not applicable) is a row that
+    says so, with no check."""
     from .peers import NOT_APPLICABLE, UNAVAILABLE, NotApplicable, PeerUnavailable
 
+    try:
+        cell = form_cell(spec)
+    except (PeerUnavailable, NotApplicable) as why:
+        return {"status": UNAVAILABLE if isinstance(why, PeerUnavailable) else NOT_APPLICABLE, "error": str(why),
+                "check_status": "skipped"}
+    result = {**cell.out, "status": "ok"}
+    _emit(PHASE_MARKER, {"phase": "check", "formed": cell.out})
+    try:
+        result.update(check_cell(cell))
+        result["check_status"] = "done"          # the parent judges it: ok or failed
+    except MemoryError:
+        result.update(check_status="memory", check_error="MemoryError in the check")
+    except Exception as error:  # noqa: BLE001 - the check's error is its result
+        result.update(check_status="error", check_error=_error_text(error))
+    return result
+
+
+def main() -> int:
     _set_parent_death_signal()
     spec = json.loads(sys.stdin.read())
     if spec.get("parent") and os.getppid() != spec["parent"]:
@@ -411,24 +431,7 @@ def main() -> int:
             result = run_reference(spec)
             result["status"] = "ok"
         else:
-            try:
-                cell = form_cell(spec)
-            except (PeerUnavailable, NotApplicable) as why:     # a row that says so, not a failure
-                result = {"status": UNAVAILABLE if isinstance(why, PeerUnavailable) else NOT_APPLICABLE,
-                          "error": str(why), "check_status": "skipped", "source_hash": source_hash(spec["method"]),
-                          "environment": environment(),
-                          "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")}
-                _emit(RESULT_MARKER, result)
-                return 0
-            result = {**cell.out, "status": "ok"}
-            _emit(PHASE_MARKER, {"phase": "check", "formed": cell.out})
-            try:
-                result.update(check_cell(cell))
-                result["check_status"] = "done"          # the parent judges it: ok or failed
-            except MemoryError:
-                result.update(check_status="memory", check_error="MemoryError in the check")
-            except Exception as error:  # noqa: BLE001 - the check's error is its result
-                result.update(check_status="error", check_error=_error_text(error))
+            result = _run_cell(spec)
         result["source_hash"] = source_hash(spec["method"])
     except MemoryError:
         result = {"status": "memory", "error": "MemoryError in the cell"}
