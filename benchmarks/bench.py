@@ -293,9 +293,21 @@ def judge(result: dict, reference: dict | None, tol: float) -> dict:
         elif values.get("residuals") is not None and "qd" in reference:
             extra = {**versus_engines(values["residuals"], reference),
                      "fingerprint": fingerprint(values["residuals"], reference["qd"])}
+    if reference is not None and reference.get("status") == "ok" and values.get("qdd") is not None:
+        extra.update(versus_engines_qdd(values["qdd"], reference))
     verdict = _verdict(result, reference, tol)
     status = {True: "ok", False: "failed"}.get(verdict["equivalent"], "skipped")
     return {"check_status": status, **verdict, **extra}
+
+
+def versus_engines_qdd(qdd, reference: dict) -> dict:
+    """``qdd_vs_<engine>``: largest relative difference of the constrained accelerations (10.40) from each
+    engine's constrained dynamics (Pinocchio: hard constraints, part of the verdict; MuJoCo: soft, beside)."""
+    from .compare import relative_difference
+
+    ours = np.asarray(qdd, dtype=float)
+    return {f"qdd_vs_{name}": relative_difference(ours, np.asarray(theirs["qdd"], dtype=float))
+            for name, theirs in reference.get("engines", {}).items() if theirs.get("qdd") is not None}
 
 
 def versus_engines_tau(tau, reference: dict) -> dict:
@@ -318,7 +330,15 @@ def _verdict(result: dict, reference: dict | None, tol: float) -> dict:
                          f"{': ' + why if why else ''}"}
     worst, check = 0.0, ""
     for source, values in result.get("values", {}).items():
-        if source == "tau":
+        if source == "qdd":                   # (10.40) at consistent states, against Pinocchio's constrained q̈
+            theirs = reference["values"].get("qdd")
+            if theirs is None:
+                return {"equivalent": None, "max_rel_error": None,
+                        "check": "no reference for the constrained accelerations (Pinocchio could not take the "
+                                 "robot's constraints)"}
+            d, where = compare_tau(values, theirs, "q̈")
+            label = "its constrained accelerations (KKT of (10.40)) against Pinocchio's constraint dynamics"
+        elif source == "tau":
             d, where = compare_tau(values, reference["values"]["tau"])
             label = f"its inverse dynamics against {reference.get('reference', 'the reference')}"
         else:
@@ -335,16 +355,17 @@ def reference_name(target: str) -> str:
     return "Pinocchio's inverse dynamics" if target == "tau" else f"{REFERENCE[0]} on {REFERENCE[1]}"
 
 
-def compare_tau(tau, reference) -> tuple[float, str]:
-    """Largest relative difference of ``τ[s, γ]`` from the reference's, and where it is largest."""
+def compare_tau(tau, reference, label: str = "τ") -> tuple[float, str]:
+    """Largest relative difference of ``τ[s, γ]`` (or another per-state vector, ``label``) from the
+    reference's, and where it is largest."""
     from .compare import relative_difference
 
     x, y = np.asarray(tau, dtype=float), np.asarray(reference, dtype=float)
     if x.shape != y.shape:
-        return float("inf"), f"τ has shape {x.shape}, the reference {y.shape}"
+        return float("inf"), f"{label} has shape {x.shape}, the reference {y.shape}"
     d = relative_difference(x, y)
     s, g = np.unravel_index(int(np.argmax(np.abs(x - y))), x.shape)
-    return d, f"τ[{g}] at state {s}: {x[s, g]:.17g}, reference {y[s, g]:.17g}"
+    return d, f"{label}[{g}] at state {s}: {x[s, g]:.17g}, reference {y[s, g]:.17g}"
 
 
 # ---------------------------------------------------------------------------
@@ -352,7 +373,7 @@ def compare_tau(tau, reference) -> tuple[float, str]:
 # ---------------------------------------------------------------------------
 
 
-ROW_FIELDS = ("source_hash", "dof", "terms", "import_s", "equations_s", "canonical_s", "peak_rss_mb", "startup_s", "check_s",
+ROW_FIELDS = ("source_hash", "dof", "mobility", "terms", "import_s", "equations_s", "canonical_s", "peak_rss_mb", "startup_s", "check_s",
               "count_s", "wall_s", "ops_before_cse", "ops_after_cse", "ops_equations_before_cse",
               "ops_equations_after_cse", "ops_a_after_cse", "ops_gamma_after_cse", "ops_Q_after_cse",
               *(f"ops_{kind}_after_cse" for kind in OPERATION_KINDS),

@@ -23,6 +23,8 @@ class CanonicalForm:
     a: list
     gamma: list
     Q: list
+    J: list | None = None
+    """(10.40) ``J[ν][γ] = ∂f^ν/∂q^γ`` as the method formed it: ``−∂E_γ/∂λ_ν`` (``None`` without constraints)."""
 
     def expressions(self) -> list:
         n = len(self.Q)
@@ -46,13 +48,19 @@ def canonical_form(formed: Formed, simplify: bool = False) -> CanonicalForm:
             dE_dqd = b.jacobian(E, x.qd)                      # [γ][α]
             second = b.jacobian([dE_dqd[g][al] for al in range(n) for g in range(n)], x.qd)
             gamma = [[[second[al * n + g][be] / 2 for g in range(n)] for be in range(n)] for al in range(n)]
-            rest = {s: b.zero for s in list(x.qd) + list(x.qdd) + list(x.tau)}
+            rest = {s: b.zero for s in list(x.qd) + list(x.qdd) + list(x.tau) + list(x.lam)}
             Q = [-b.substitute(E[g], rest) for g in range(n)]
+        J = None
+        if x.lam:
+            dE_dlam = b.jacobian(formed.residuals, x.lam)       # [γ][ν]
+            J = [[-dE_dlam[g][nu] for g in range(n)] for nu in range(len(x.lam))]
         if simplify:
+            if J is not None:
+                J = [[b.simplify(e) for e in row] for row in J]
             a = [[b.simplify(e) for e in row] for row in a]
             gamma = [[[b.simplify(e) for e in row] for row in plane] for plane in gamma]
             Q = [b.simplify(e) for e in Q]
-    return CanonicalForm(formed, a, gamma, Q)
+    return CanonicalForm(formed, a, gamma, Q, J)
 
 
 def _entries(form: CanonicalForm):
@@ -80,9 +88,14 @@ def render(form: CanonicalForm, fmt: str = "text", title: str = "") -> str:
     b = form.formed.backend
     entries = [(label, b.to_sympy(e)) for label, e in _entries(form)]
     entries = [(label, e) for label, e in entries if e != 0]
+    constraint = _constraint_entries(form)
     if fmt == "json":
-        return json.dumps({"robot": form.formed.robot.name, "method": form.formed.method,
-                           "entries": {label: str(e) for label, e in entries}}, indent=2, ensure_ascii=False)
+        out = {"robot": form.formed.robot.name, "method": form.formed.method,
+               "entries": {label: str(e) for label, e in entries}}
+        if constraint:
+            out["constraint_jacobian"] = {label: str(e) for label, e in constraint[0]}
+            out["multiplier_terms"] = {label: str(e) for label, e in constraint[1]}
+        return json.dumps(out, indent=2, ensure_ascii=False)
     graph = dag.from_sympy([e for _, e in entries])
     before, after = dag.count_operations(graph)
     head = [title, f"form (10.9): sum_a a[a,g] q''_a + sum_ab Γ[a,b,g] q'_a q'_b = Q[g] + tau[g]"
@@ -94,7 +107,43 @@ def render(form: CanonicalForm, fmt: str = "text", title: str = "") -> str:
             kind, idx = label.split("[")
             lines.append(f"{sym[kind]}_{{{idx.rstrip(']').replace(',', '')}}} &= {sp.latex(e)} \\\\")
         lines.append(r"\end{align*}")
+        if constraint:
+            names = {v: rf"\lambda_{{{k + 1}}}" for k, v in enumerate(b.to_sympy(v) for v in form.formed.coordinates.lam)}
+            lines += [r"\begin{align*}"] + [f"{_latex_label(label)} &= {sp.latex(e, symbol_names=names)} \\\\"
+                                              for label, e in constraint[0] + constraint[1]] + [r"\end{align*}"]
         return "\n".join(["% " + h for h in head if h] + lines)
+    tail = []
+    if constraint:
+        tail = ["", "(10.40): + λ_ν ∂f^ν/∂q^γ on the right; the constraint Jacobian J[ν,γ] = ∂f^ν/∂q^γ as the method "
+                    "formed it (−∂E_γ/∂λ_ν), rows " + ", ".join(_row_names(form))]
+        tail += [f"{label} = {e}" for label, e in constraint[0]]
+        tail += ["", "multiplier terms of each equation, Q^r[γ] = Σ_ν λ_ν J[ν,γ] (the reaction of the cut):"]
+        tail += [f"{label} = {e}" for label, e in constraint[1]]
     if before > LARGE:
-        return "\n".join(head + dag.to_program(graph, [label for label, _ in entries]))
-    return "\n".join(head + [f"{label} = {e}" for label, e in entries])
+        return "\n".join(head + dag.to_program(graph, [label for label, _ in entries]) + tail)
+    return "\n".join(head + [f"{label} = {e}" for label, e in entries] + tail)
+
+
+def _row_names(form: CanonicalForm) -> list[str]:
+    from eombench.robots.constraints import row_labels
+
+    return row_labels(form.formed.robot)
+
+
+def _constraint_entries(form: CanonicalForm):
+    """``(J entries, multiplier terms)`` as sympy ``(label, expr)`` pairs, or ``None``."""
+    if form.J is None:
+        return None
+    b, x = form.formed.backend, form.formed.coordinates
+    names = _row_names(form)
+    n = len(form.Q)
+    J = [[b.to_sympy(e) for e in row] for row in form.J]
+    lam = [b.to_sympy(v) for v in x.lam]
+    jacobian = [(f"J[{names[nu]},{g}]", J[nu][g]) for nu in range(len(J)) for g in range(n) if J[nu][g] != 0]
+    terms = [(f"Q^r[{g}]", sum((lam[nu] * J[nu][g] for nu in range(len(J))), 0)) for g in range(n)]
+    return jacobian, terms
+
+
+def _latex_label(label: str) -> str:
+    kind, idx = label.split("[", 1)
+    return f"{'Q^r' if kind == 'Q^r' else 'J'}_{{{idx.rstrip(']').replace('_', chr(92) + '_')}}}"

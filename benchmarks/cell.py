@@ -205,6 +205,10 @@ def form_cell(spec: dict) -> Formation:
     _emit(PHASE_MARKER, {"phase": "formation"})
     formed = formation.form(robot, spec["backend"])
     out: dict = {"dof": robot.dof, "target": target, "terms": _terms(target, formation), "equations_s": formed.seconds}
+    if formed.reduced:
+        out["terms"] = "reduced M, forcing"           # one equation per degree of freedom, no multipliers
+    if robot.constraints:
+        out["mobility"] = robot.mobility
     if peer:
         out["import_s"] = formed.import_seconds          # the tool's import, timed apart from its formation
     form = None
@@ -234,6 +238,12 @@ def check_cell(cell: Formation) -> dict:
         _emit(PHASE_MARKER, {"partial": fields})
 
     residual_graph = b.graph(formed.residuals)
+    if formed.reduced:                 # a peer's reduced equations (one per DoF): checked by its q̈ alone;
+        out["count_s"] = 0.0           # not counted beside τ of n equations, which they are not
+        out["values"] = {"qdd": _constrained_qdd(formed, robot)}
+        out["reduced"], out["check"] = True, ""
+        out["check_s"] = time.perf_counter() - start
+        return out
     # the inverse dynamics τ(q, q̇, q̈) as formed: the residuals at τ = 0 (on the graph, the same for all backends)
     inverse_dynamics = dag.with_zeros(residual_graph, [f"tau{k + 1}" for k in range(n)])
     partial(**_count_fields(dag.count_operation_groups(inverse_dynamics, {"τ": inverse_dynamics.outputs})["τ"],
@@ -259,11 +269,32 @@ def check_cell(cell: Formation) -> dict:
         out["values"] = {"residuals": _values(read_off)}
         if form is not None:
             out["values"]["canonical"] = _values(_evaluate_entries(canonical_graph, robot, q_states))
+    if robot.constraints:              # (10.40): the KKT accelerations at consistent states
+        out["values"]["qdd"] = _constrained_qdd(formed, robot, residual_graph)
     failed = [c for c in checks if not c.ok]
     out["reduced"] = not failed
     out["check"] = f"{failed[0].name}: {failed[0].detail}" if failed else ""
     out["check_s"] = time.perf_counter() - start
     return out
+
+
+def _consistent_states(robot) -> list:
+    """Seeded consistent states (on the constraint manifold, admissible rates) of the (10.40) check."""
+    from .constrained import consistent_states
+
+    return consistent_states(robot, STATES, STATE_SEED)
+
+
+def _constrained_qdd(formed, robot, graph=None) -> list:
+    """``q̈[s]`` at the consistent states: the KKT system of the formed (10.40), or a reduced result's own."""
+    from .constrained import method_dynamics
+
+    states = _consistent_states(robot)
+    if formed.reduced:
+        q, qd, tau = (np.array([getattr(s, k) for s in states]) for k in ("q", "qd", "tau"))
+        return np.asarray(formed.accelerations(q, qd, tau), dtype=float).tolist()
+    return method_dynamics(graph if graph is not None else formed.backend.graph(formed.residuals), robot,
+                           states)[0].tolist()
 
 
 def _tau_states(robot) -> list:
@@ -285,6 +316,8 @@ def _evaluate_tau(graph, robot, q, qd, qdd):
     columns = {}
     for i in range(n):
         columns[f"q{i + 1}"], columns[f"dq{i + 1}"], columns[f"ddq{i + 1}"] = q[:, i], qd[:, i], qdd[:, i]
+    for k in range(robot.constraint_rows):            # the tree's τ: the multipliers at zero
+        columns[f"lam{k + 1}"] = np.zeros(q.shape[0])
     S = q.shape[0]
     out = graph.evaluate(_numeric_values(robot, columns), "float")
     return np.array([np.broadcast_to(np.asarray(v, dtype=float), (S,)) for v in out]).T
@@ -347,14 +380,17 @@ def run_reference(spec: dict) -> dict:
         out.update({"values": _values(values), "reduced": not failed,
                     "check": f"{failed[0].name}: {failed[0].detail}" if failed else ""})
         out["qd"] = qd.tolist()
+    consistent = _consistent_states(robot) if robot.constraints else None
     for name in ENGINES:                     # M, h = C(q, q̇) q̇ and g of each engine at the check states
         try:
             with get_engine(name)(robot) as engine:
                 results = [engine.evaluate(qs, qds) for qs, qds in zip(q, qd)]
-            terms = {"M": [r.M.tolist() for r in results], "h": [r.h.tolist() for r in results],
-                     "g": [r.g.tolist() for r in results]}
-            if target == "tau":
-                terms["tau"] = [(r.M @ a + r.h + r.g).tolist() for r, a in zip(results, qdd)]
+                terms = {"M": [r.M.tolist() for r in results], "h": [r.h.tolist() for r in results],
+                         "g": [r.g.tolist() for r in results]}
+                if target == "tau":
+                    terms["tau"] = [(r.M @ a + r.h + r.g).tolist() for r, a in zip(results, qdd)]
+                if consistent is not None:
+                    terms["qdd"] = _engine_qdd(engine, consistent)
             out["engines"][name] = terms
         except Exception as error:  # noqa: BLE001 - an engine that cannot take the robot is reported, not fatal
             out["engine_errors"][name] = f"{type(error).__name__}: {error}"
@@ -365,7 +401,19 @@ def run_reference(spec: dict) -> dict:
         out["reference"] = next(iter(out["engines"]))
         out["values"] = {"tau": out["engines"][out["reference"]]["tau"]}
         out["reduced"], out["check"] = True, ""
+    if consistent is not None:           # (10.40): Pinocchio's hard constrained dynamics is the reference q̈
+        out["values"]["qdd"] = out["engines"].get("pinocchio", {}).get("qdd")
     return out
+
+
+def _engine_qdd(engine, states) -> list | None:
+    """An engine's constrained ``q̈`` at the consistent states, ``None`` if it has no constraints."""
+    from .engines.base import ConstraintsUnsupported
+
+    try:
+        return [engine.constrained_dynamics(s.q, s.qd, s.tau).qdd.tolist() for s in states]
+    except ConstraintsUnsupported:
+        return None
 
 
 def _check_rates(robot, count: int):

@@ -138,9 +138,10 @@ JsonOption = Annotated[bool, typer.Option("--json", metavar="",
 def robots_command(json_output: JsonOption = False) -> None:
     """List the robots of the catalogue.
 
-    Shows, for every robot, its name, degrees of freedom, joint types (R revolute, P prismatic) and source, then
-    the families of robots with a parameter (chain:N). With --json: {"robots": [...], "families": [...]}; every
-    robot has an integer "dof", a family has "dof": null, "family": true and its "parameters".
+    Shows, for every robot, its name, coordinates (DoF of its tree), mobility (DoF of the mechanism: fewer for
+    closed chains and coupled joints, form (10.40)), joint types (R revolute, P prismatic) and source, then the
+    families of robots with a parameter (chain:N). With --json: {"robots": [...], "families": [...]}; every
+    robot has an integer "dof" and "mobility", a family has "dof": null, "family": true and its "parameters".
     """
     from eombench.robots.catalogue import list_robots
 
@@ -150,20 +151,24 @@ def robots_command(json_output: JsonOption = False) -> None:
         return
     table = Table(title="Robot catalogue", title_justify="left", caption_justify="left",
                   caption="* parametric: symbolic masses and lengths, with default values for the engines\n"
+                          "DoF: coordinates of the tree; mobility: fewer where constraints tie them (closed chains, "
+                          "coupled joints)\n"
                           "families: the number of joints is a parameter of the spec")
     table.add_column("name", style="bold", no_wrap=True)
     table.add_column("DoF", justify="right", no_wrap=True)
+    table.add_column("mobility", justify="right", no_wrap=True)
     table.add_column("joints", no_wrap=True)
     table.add_column("source", overflow="fold")
     for robot in catalogue["robots"]:
         name = robot["name"] + (" *" if robot.get("parametric") else "")
-        cells = (name, robot.get("dof", "-"), robot.get("joint_types", ""), robot.get("source", ""))
+        cells = (name, robot.get("dof", "-"), robot.get("mobility", robot.get("dof", "-")), robot.get("joint_types", ""),
+                 robot.get("source", ""))
         table.add_row(*(escape(str(cell)) for cell in cells))
     families = catalogue.get("families", [])
     if families:
         table.add_section()
         for family in families:
-            cells = (family["name"], "N", family.get("joint_types", ""), family.get("source", ""))
+            cells = (family["name"], "N", "N", family.get("joint_types", ""), family.get("source", ""))
             table.add_row(*(escape(str(cell)) for cell in cells), style="italic")
     stdout_console().print(table)
 
@@ -218,6 +223,30 @@ def references_command(
         raise typer.Exit(1)
 
 
+def _print_constrained_references(console, c: dict) -> None:
+    """The engines' q̈ and λ of (10.40) side by side at the first consistent state, and the pairs."""
+    state = c["states"][0]
+    names = list(state["engines"])
+    table = Table(title=f"Constrained dynamics (10.40) at consistent state 0 (mobility {c['mobility']})",
+                  title_justify="left")
+    table.add_column("")
+    for name in names:
+        table.add_column(name, justify="right")
+    for k in range(len(state["q"])):
+        table.add_row(f"q''[{k}]", *(f"{state['engines'][name]['qdd'][k]:.10g}" for name in names))
+    for k, label in enumerate(c["rows"]):
+        table.add_row(f"λ {escape(label)}", *(f"{state['engines'][name]['lam'][k]:.10g}" for name in names))
+    console.print(table)
+    for pair in c["pairs"]:
+        console.print(f"{pair['a']} / {pair['b']}: q'' {pair['max_rel_qdd']:.1e}, λ {pair['max_rel_lam']:.1e} over "
+                      f"{len(c['states'])} consistent states (tol {pair['tol']:g}) — "
+                      + ("[green]agree[/green]" if pair["ok"] else "[red]DISAGREE[/red]"))
+    for name, how in c["how"].items():
+        console.print(f"  {name}: {escape(how)}")
+    for name, why in c["unsupported"].items():
+        console.print(f"  {name}: not applicable ({escape(why)})")
+
+
 def _print_references(report: dict, problems: list[str]) -> None:
     from .references import QUANTITIES
 
@@ -239,6 +268,8 @@ def _print_references(report: dict, problems: list[str]) -> None:
         table.add_row(f"{pair['a']} / {pair['b']}", *cells, verdict)
     console.print(table)
     console.print("versions: " + ", ".join(f"{engine['name']} {engine['version']}" for engine in report["engines"]))
+    if report.get("constrained"):
+        _print_constrained_references(console, report["constrained"])
     if problems:
         for problem in problems:
             console.print(f"[red]{escape(problem)}[/red]")

@@ -189,4 +189,34 @@ def _print_verify(report: dict) -> None:
             t.add_row(e["method"], e["engine"], f"{r['M']:.1e}", f"{r['h']:.1e}", f"{r['g']:.1e}",
                       f"{r['C']:.1e}" if "C" in r else "-", "agree" if e["ok"] else "DISAGREE")
         console.print(t)
+    if report.get("constrained"):
+        _print_constrained(console, report["constrained"])
     console.print("all checks hold" if report["ok"] else "SOME CHECKS FAIL (see stderr)")
+
+
+def _print_constrained(console, c: dict) -> None:
+    """The (10.40) part of a verify report: each method's q̈ and λ against the others and the engines."""
+    t = Table(title=f"Constrained dynamics (10.40): {len(c['rows'])} multipliers ({', '.join(c['rows'])}), mobility "
+                    f"{c['mobility']}, {c['states']} consistent states, largest relative difference")
+    for column in ("method", "against", "q''", "λ", "tol", "verdict"):
+        t.add_column(column, justify="right" if column in ("q''", "λ", "tol") else "left")
+    how = {}
+    for r in c["methods"]:
+        t.add_row(r["method"], r["against"], f"{r['qdd']:.1e}", f"{r['lam']:.1e}", f"{r['tol']:g}",
+                  "agree" if r["ok"] else "DISAGREE")
+        how.setdefault(r["against"], r["how"])
+    for e in c["engines"]:
+        how.setdefault(e["engine"], e.get("how") or e.get("detail", ""))
+        if e["status"] != "ok":
+            t.add_row("-", e["engine"], "-", "-", "-", e["status"])
+            continue
+        t.add_row(e["method"], e["engine"], f"{e['qdd']:.1e}", f"{e['lam']:.1e}", f"{e['tol']:g}",
+                  "agree" if e["ok"] else "DISAGREE")
+    console.print(t)
+    for against, text in how.items():
+        console.print(f"  {against}: {text}")
+    if c.get("motion"):
+        m = c["motion"]
+        console.print(f"motion under gravity, no drives, {m['seconds']:g} s ({m['method']}): energy drift "
+                      f"{m['energy_drift']:.1e} (bound {m['energy_bound']:g}), constraint drift "
+                      f"{m['constraint_drift']:.1e} (bound {m['drift_bound']:g})")

@@ -52,6 +52,9 @@ class Check:
     ok: bool
     detail: str = ""
 
+    def __post_init__(self):
+        self.ok = bool(self.ok)          # numpy's bool_ is no JSON
+
     def as_dict(self) -> dict:
         return {"method": self.method, "name": self.name, "ok": self.ok, "detail": self.detail}
 
@@ -98,6 +101,11 @@ class ExactPoints:
     t: np.ndarray            # (S, n) of rationals (for prismatic joints: q itself)
     revolute: list[bool]
     parameters: list[dict]   # per state: parameter symbol name -> rational
+    angle: np.ndarray | None = None
+    """(S, n) rationals for a revolute ``q`` outside ``sin``/``cos`` (a polynomial coupling's ``q_i²``):
+    ``q``, ``cos q``, ``sin q`` are algebraically independent functions apart from ``cos² + sin² = 1``,
+    so an identity in them holds iff it holds with ``q`` at an independent rational — chosen within
+    1e-6 of ``2 atan t`` so that messages stay readable."""
 
     @property
     def count(self) -> int:
@@ -152,9 +160,12 @@ def exact_points(robot, count: int, seed: int) -> ExactPoints:
 
     revolute = [j.is_revolute for j in robot.joints]
     t = np.empty((count, n), dtype=object)
+    angle = np.empty((count, n), dtype=object)
     for s in range(count):
         for i in range(n):
             t[s, i] = generic_rational(-2, 2) if revolute[i] else generic_rational(-0.5, 0.5)
+            angle[s, i] = (_rational(Fraction(2 * math.atan(float(t[s, i]))).limit_denominator(10 ** 6))
+                           if revolute[i] else t[s, i])
     params = []
     for _ in range(count):
         values = {}
@@ -163,7 +174,7 @@ def exact_points(robot, count: int, seed: int) -> ExactPoints:
             factor = Fraction(int(rng.integers(70, 131)), 100)
             values[str(sym)] = _rational(base * factor)
         params.append(values)
-    return ExactPoints(t, revolute, params)
+    return ExactPoints(t, revolute, params, angle)
 
 
 @dataclass
@@ -174,21 +185,23 @@ class _ProbeSet:
     qdd: np.ndarray
     tau: np.ndarray
     index: dict
+    lam: np.ndarray | None = None   # (K, m) multipliers λ_ν; None: no constraints
 
     @property
     def count(self) -> int:
         return self.qd.shape[0]
 
 
-def _probe_set(n: int, rng: np.random.Generator, zero, make, polarization: bool = True) -> _ProbeSet:
+def _probe_set(n: int, rng: np.random.Generator, zero, make, polarization: bool = True, m: int = 0) -> _ProbeSet:
     """The probes: zero; ``q̈ = e_α``; ``q̇ = e_α``; ``q̇ = e_α + e_β`` (the polarization that
-    reads off ``a`` and ``Γ^s``, about n²/2 probes); and random directions for the structure tests."""
+    reads off ``a`` and ``Γ^s``, about n²/2 probes); random directions for the structure tests; and,
+    with ``m`` multipliers, ``λ = e_ν`` and random ``λ`` alone and with ``q̇``, ``q̈`` (10.40)."""
     rows: list[tuple] = []
     index: dict = {}
 
-    def add(key, qd=None, qdd=None, tau=None):
+    def add(key, qd=None, qdd=None, tau=None, lam=None):
         index[key] = len(rows)
-        rows.append((qd, qdd, tau))
+        rows.append((qd, qdd, tau, lam))
 
     def unit(k):
         v = [zero] * n
@@ -217,26 +230,29 @@ def _probe_set(n: int, rng: np.random.Generator, zero, make, polarization: bool 
     add("u", tau=u)
     v2, w2, u2 = rand(), rand(), rand()
     add("full", qd=v2, qdd=w2, tau=u2)
+    if m:
+        def unit_lam(k):
+            return [make(1) if j == k else zero for j in range(m)]
 
-    def column(k):
-        return np.array([[x if x is not None else zero for x in (r[k] if r[k] is not None else [zero] * n)]
-                         for r in rows], dtype=object)
+        ell = [make(Fraction(int(rng.choice((-1, 1)) * rng.integers(1, 10)), int(rng.integers(1, 6))))
+               for _ in range(m)]
+        for nu in range(m):
+            add(("lam", nu), lam=unit_lam(nu))
+        add("l", lam=ell)
+        add("2l", lam=[2 * x for x in ell])
+        add("v,l", qd=v, lam=ell)
+        add("w,l", qdd=w, lam=ell)
 
-    return _ProbeSet(column(0), column(1), column(2), index)
+    def column(k, size=n):
+        return np.array([[x if x is not None else zero for x in (r[k] if r[k] is not None else [zero] * size)]
+                         for r in rows], dtype=object).reshape(len(rows), size)
+
+    return _ProbeSet(column(0), column(1), column(2), index, column(3, m) if m else None)
 
 
 # ---------------------------------------------------------------------------
 # Evaluation of a graph at exact states and probes
 # ---------------------------------------------------------------------------
-
-
-class _BareAngle:
-    """Stands for a revolute ``q`` where only ``cos q``/``sin q`` are exact."""
-
-    def _fail(self, *_):
-        raise dag.NotExact("a revolute coordinate appears outside sin/cos")
-
-    __add__ = __radd__ = __mul__ = __rmul__ = __sub__ = __rsub__ = __neg__ = __pow__ = __truediv__ = _fail
 
 
 def _exact_inputs(points: ExactPoints, probes: _ProbeSet, n: int, tangent: int | None = None):
@@ -253,7 +269,7 @@ def _exact_inputs(points: ExactPoints, probes: _ProbeSet, n: int, tangent: int |
             c = np.repeat(np.array([p[0] for p in pairs], dtype=object), K)
             s = np.repeat(np.array([p[1] for p in pairs], dtype=object), K)
             cos_sin[name] = (c, s)
-            values[name] = np.array([_BareAngle()] * (S * K), dtype=object)
+            values[name] = np.repeat(points.angle[:, i], K)
         else:
             values[name] = ts
         if tangent is not None:
@@ -261,6 +277,8 @@ def _exact_inputs(points: ExactPoints, probes: _ProbeSet, n: int, tangent: int |
         values[f"dq{i + 1}"] = np.tile(probes.qd[:, i], S)
         values[f"ddq{i + 1}"] = np.tile(probes.qdd[:, i], S)
         values[f"tau{i + 1}"] = np.tile(probes.tau[:, i], S)
+    for k in range(probes.lam.shape[1] if probes.lam is not None else 0):
+        values[f"lam{k + 1}"] = np.tile(probes.lam[:, k], S)
     for name in points.parameters[0] if points.parameters else ():
         values[name] = np.repeat(np.array([p[name] for p in points.parameters], dtype=object), K)
     return values, cos_sin, (tangents if tangent is not None else None)
@@ -321,6 +339,12 @@ def _structure_checks(name: str, E: np.ndarray, probes: _ProbeSet, canonical: Ca
     ]
     if canonical is not None:
         tests.append(("form (10.9) rebuilds E", P("full") - _rebuilt(canonical, probes, n)))
+    if probes.lam is not None:
+        tests += [
+            ("affine in λ (∂²E/∂λ² = 0)", P("2l") - 2 * P("l") + E0),
+            ("no λ·q̇ terms (∂²E/∂λ∂q̇ = 0)", P("v,l") - P("v") - P("l") + E0),
+            ("no λ·q̈ terms (∂²E/∂λ∂q̈ = 0)", P("w,l") - P("w") - P("l") + E0),
+        ]
     checks = []
     if tolerance is None:
         failing = lambda residue: residue != 0  # noqa: E731
@@ -338,6 +362,57 @@ def _structure_checks(name: str, E: np.ndarray, probes: _ProbeSet, canonical: Ca
         else:
             checks.append(Check(name, label, True))
     return checks
+
+
+MULTIPLIER_CHECK = "multiplier terms are −λ_ν ∂f^ν/∂q^γ (10.40)"
+
+
+def _multiplier_check(name: str, E: np.ndarray, probes: _ProbeSet, jacobian: np.ndarray, points, labels,
+                      tolerance: float | None = None) -> Check:
+    """(10.40): the coefficient of ``λ_ν`` in ``E_γ`` is ``−∂f^ν/∂q^γ``, with ``J = ∂f/∂q`` (``jacobian[s, ν, γ]``)
+    from the harness's own kinematics of the constraints (:func:`eombench.robots.constraints.constraint_functions`):
+    exactly, or within ``tolerance`` of the largest ``|J|`` at the state."""
+    E0 = E[:, :, probes.index["0"]]
+    S, m, n = jacobian.shape
+    bad = []
+    for nu in range(m):
+        coefficient = E[:, :, probes.index[("lam", nu)]] - E0            # (n, S): ∂E_γ/∂λ_ν
+        for s in range(S):
+            scale = max(float(np.max(np.abs(jacobian[s].astype(float)))), 1e-300)
+            for g in range(n):
+                residue = coefficient[g, s] + jacobian[s, nu, g]
+                if (residue != 0) if tolerance is None else not abs(float(residue)) <= tolerance * scale:
+                    bad.append((nu, g, s, coefficient[g, s], -jacobian[s, nu, g]))
+    if not bad:
+        return Check(name, MULTIPLIER_CHECK, True)
+    nu, g, s, got, want = bad[0]
+    return Check(name, MULTIPLIER_CHECK, False,
+                 f"∂E[{g}]/∂λ[{nu}] ({labels[nu]}) at {points.describe(s)} is {float(got):.17g}, but −∂f/∂q from "
+                 f"the constraint is {float(want):.17g} ({len(bad)} of {m * n * S} entries fail)")
+
+
+def constraint_jacobian_exact(robot, points: ExactPoints) -> np.ndarray:
+    """``J[s, ν, γ] = ∂f^ν/∂q^γ`` exactly at the exact points, by dual numbers on the graph of the
+    harness's own ``f`` (object array of rationals)."""
+    from eombench.robots.constraints import constraint_functions
+
+    n, m = robot.dof, robot.constraint_rows
+    graph = dag.from_sympy(constraint_functions(robot))
+    zero = np.zeros((1, n), dtype=object) + _rational(0)
+    single = _ProbeSet(zero, zero, zero, {"0": 0})
+    J = np.empty((points.count, m, n), dtype=object)
+    for beta in range(n):
+        _, dF = _evaluate_exact(graph, points, single, n, tangent=beta)     # (m, S, 1)
+        J[:, :, beta] = dF[:, :, 0].T
+    return J
+
+
+def constraint_jacobian_float(robot, q_states: np.ndarray) -> np.ndarray:
+    """``J[s, ν, γ]`` in float64 at the states (the harness's ``f``, compiled once per robot)."""
+    from eombench.robots.constraints import numerics
+
+    N = numerics(robot)
+    return np.array([N.J(q) for q in np.asarray(q_states, dtype=float)]).reshape(len(q_states), N.m, N.n)
 
 
 def _rebuilt(canonical: Canonical, probes: _ProbeSet, n: int) -> np.ndarray:
@@ -397,7 +472,8 @@ EXACTLY_EVALUABLE = "exactly evaluable (polynomial in q̇, q̈, τ; revolute q o
 def _inexact_check(formed: Formed, points: ExactPoints, n: int) -> Check:
     """The failed check for residuals exact arithmetic cannot evaluate (e.g. ``sin(q̇)``), naming the first one."""
     zero = np.zeros((1, n), dtype=object) + _rational(0)
-    at_rest = _ProbeSet(zero, zero, zero, {"0": 0})
+    m = formed.robot.constraint_rows
+    at_rest = _ProbeSet(zero, zero, zero, {"0": 0}, np.zeros((1, m), dtype=object) + _rational(0) if m else None)
     for g, residual in enumerate(formed.residuals):
         try:
             _evaluate_exact(formed.backend.graph([residual]), points, at_rest, n)
@@ -419,7 +495,7 @@ def reduce_formed(formed: Formed, points: ExactPoints, seed: int = 0) -> Reducti
     n = formed.robot.dof
     name = formed.method
     rng = np.random.default_rng(seed + 7919)
-    probes = _probe_set(n, rng, _rational(0), _rational)
+    probes = _probe_set(n, rng, _rational(0), _rational, m=formed.robot.constraint_rows)
     graph = formed.backend.graph(formed.residuals)
     try:
         E = _evaluate_exact(graph, points, probes, n)
@@ -427,6 +503,11 @@ def reduce_formed(formed: Formed, points: ExactPoints, seed: int = 0) -> Reducti
         return Reduction(name, [_inexact_check(formed, points, n)])
     canonical = _read_off(E, probes, n)
     result = Reduction(name, _structure_checks(name, E, probes, canonical, points, n), canonical)
+    if probes.lam is not None:
+        from eombench.robots.constraints import row_labels
+
+        result.checks.append(_multiplier_check(name, E, probes, constraint_jacobian_exact(formed.robot, points),
+                                               points, row_labels(formed.robot)))
     if formed.forms_canonical:
         own = _own_values(formed, points, n)
         equal, _, first = _compare("its own a, Γ, Q", "the reduction of its residuals", own, canonical, points)
@@ -460,9 +541,10 @@ def identities(name: str, formed: Formed, canonical: Canonical, points: ExactPoi
 
     # ∂a/∂q^β exactly: dual numbers on the graph of the residuals at q̈ = e_α.
     graph = formed.backend.graph(formed.residuals)
-    probes = _probe_set(n, np.random.default_rng(1), _rational(0), _rational)
+    probes = _probe_set(n, np.random.default_rng(1), _rational(0), _rational, m=formed.robot.constraint_rows)
     keep = [probes.index["0"]] + [probes.index[("qdd", al)] for al in range(n)]
-    sub = _ProbeSet(probes.qd[keep], probes.qdd[keep], probes.tau[keep], {})
+    sub = _ProbeSet(probes.qd[keep], probes.qdd[keep], probes.tau[keep], {},
+                    probes.lam[keep] if probes.lam is not None else None)
     da = np.empty((S, n, n, n), dtype=object)     # da[s, α, γ, β] = ∂a_αγ/∂q^β
     for be in range(n):
         _, dE = _evaluate_exact(graph, points, sub, n, tangent=be)   # (n, S, 1 + n)
@@ -523,12 +605,23 @@ def float_reduction(formed: Formed, q_states: np.ndarray, tolerance: float = 1e-
     """The reduction in float64: ``a``, ``Γ^s``, ``Q`` read off at ``q_states`` and the
     structure tests of form (10.9) within ``tolerance`` (for backends without exact numbers)."""
     n = formed.robot.dof
-    probes = _probe_set(n, np.random.default_rng(0), 0.0, float)
+    probes = _probe_set(n, np.random.default_rng(0), 0.0, float, m=formed.robot.constraint_rows)
     E = _float_residuals(formed, q_states, probes, graph=graph)
     canonical = _read_off(E, probes, n)
     checks = _structure_checks(formed.method, E, probes, canonical, FloatStates(np.asarray(q_states, dtype=float)),
                                n, tolerance=tolerance)
+    checks += _float_multiplier_checks(formed, E, probes, q_states, tolerance)
     return canonical, checks
+
+
+def _float_multiplier_checks(formed: Formed, E, probes: _ProbeSet, q_states, tolerance: float) -> list[Check]:
+    if probes.lam is None:
+        return []
+    from eombench.robots.constraints import row_labels
+
+    J = constraint_jacobian_float(formed.robot, q_states)
+    return [_multiplier_check(formed.method, E, probes, J, FloatStates(np.asarray(q_states, dtype=float)),
+                              row_labels(formed.robot), tolerance)]
 
 
 def float_structure(formed: Formed, q_states: np.ndarray, tolerance: float = 1e-9,
@@ -537,17 +630,17 @@ def float_structure(formed: Formed, q_states: np.ndarray, tolerance: float = 1e-
     ``Γ^s`` (a dozen probes instead of n²/2: for results checked by their values elsewhere, e.g. the
     inverse dynamics against an engine)."""
     n = formed.robot.dof
-    probes = _probe_set(n, np.random.default_rng(0), 0.0, float, polarization=False)
+    probes = _probe_set(n, np.random.default_rng(0), 0.0, float, polarization=False, m=formed.robot.constraint_rows)
     E = _float_residuals(formed, q_states, probes, graph=graph)
-    return _structure_checks(formed.method, E, probes, None, FloatStates(np.asarray(q_states, dtype=float)), n,
-                             tolerance=tolerance)
+    return (_structure_checks(formed.method, E, probes, None, FloatStates(np.asarray(q_states, dtype=float)), n,
+                              tolerance=tolerance) + _float_multiplier_checks(formed, E, probes, q_states, tolerance))
 
 
 def float_canonical(formed: Formed, q_states: np.ndarray, parameters: dict | None = None) -> Canonical:
     """``a``, ``Γ^s`` and ``Q`` in float64 at the coordinates ``q_states`` (S, n),
     read off the residuals by the same probes as the exact reduction."""
     n = formed.robot.dof
-    probes = _probe_set(n, np.random.default_rng(0), 0.0, float)
+    probes = _probe_set(n, np.random.default_rng(0), 0.0, float, m=formed.robot.constraint_rows)
     return _read_off(_float_residuals(formed, q_states, probes, parameters), probes, n)
 
 
@@ -563,6 +656,8 @@ def _float_residuals(formed: Formed, q_states: np.ndarray, probes: _ProbeSet, pa
         values[f"dq{i + 1}"] = np.tile(probes.qd[:, i].astype(float), S)
         values[f"ddq{i + 1}"] = np.tile(probes.qdd[:, i].astype(float), S)
         values[f"tau{i + 1}"] = np.tile(probes.tau[:, i].astype(float), S)
+    for k in range(probes.lam.shape[1] if probes.lam is not None else 0):
+        values[f"lam{k + 1}"] = np.tile(probes.lam[:, k].astype(float), S)
     defaults = {str(k): float(v) for k, v in formed.robot.parameters.items()}
     values.update({k: float(v) for k, v in {**defaults, **(parameters or {})}.items()})
     out = graph.evaluate(values, "float")

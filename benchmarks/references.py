@@ -72,6 +72,7 @@ def cross_check(robot: Robot, states: int = 20, seed: int = 0, tol: float = 1e-9
         robot = robot.numeric()
 
     results = evaluate_engines(robot, random_states(robot, states, seed), engines)
+    constrained = constrained_cross_check(robot, states, seed, engines) if robot.constraints else None
     pairs = []
     for a, b in itertools.combinations(engines, 2):
         pair = {"a": a, "b": b}
@@ -89,8 +90,55 @@ def cross_check(robot: Robot, states: int = 20, seed: int = 0, tol: float = 1e-9
         "tol": tol,
         "engines": [{"name": name, "version": get_engine(name).version()} for name in engines],
         "pairs": pairs,
-        "ok": all(pair["ok"] for pair in pairs),
+        **({"constrained": constrained} if constrained is not None else {}),
+        "ok": all(pair["ok"] for pair in pairs) and (constrained is None or constrained["ok"]),
     }
+
+
+def constrained_cross_check(robot: Robot, states: int, seed: int, engines: Sequence[str]) -> dict:
+    """(10.40): each engine's ``q̈`` and ``λ`` at the same consistent states, side by side.
+
+    ``λ`` is given in eombench's rows (:func:`~eombench.robots.constraints.row_labels`): each engine's
+    generalized reaction ``Q^r`` is written as ``Jᵀ λ`` with the harness's ``J``.  Pairs agree within
+    :data:`~eombench.benchmarks.verify.MUJOCO_CONSTRAINED_TOL` when MuJoCo (soft constraints) is one of
+    them, else :data:`~eombench.benchmarks.verify.PINOCCHIO_CONSTRAINED_TOL`.
+    """
+    import numpy as np
+
+    from eombench.robots.constraints import numerics, row_labels
+
+    from .constrained import consistent_states, multipliers_from_reaction
+    from .engines.base import ConstraintsUnsupported
+    from .verify import MUJOCO_CONSTRAINED_TOL, PINOCCHIO_CONSTRAINED_TOL
+
+    N = numerics(robot)
+    sampled = consistent_states(robot, states, seed)
+    solved, how, unsupported = {}, {}, {}
+    for name in engines:
+        with get_engine(name)(robot) as engine:
+            try:
+                results = [engine.constrained_dynamics(s.q, s.qd, s.tau) for s in sampled]
+            except ConstraintsUnsupported as error:
+                unsupported[name] = str(error)
+                continue
+        how[name] = results[0].method
+        solved[name] = {"qdd": [r.qdd.tolist() for r in results],
+                        "lam": [multipliers_from_reaction(N.J(s.q), r.reaction).tolist()
+                                for s, r in zip(sampled, results)]}
+    pairs = []
+    for a, b in itertools.combinations(solved, 2):
+        tol = MUJOCO_CONSTRAINED_TOL if "mujoco" in (a, b) else PINOCCHIO_CONSTRAINED_TOL
+        pair = {"a": a, "b": b, "tol": tol}
+        for key in ("qdd", "lam"):
+            pair[f"max_rel_{key}"] = max(relative_difference(np.asarray(x), np.asarray(y))
+                                         for x, y in zip(solved[a][key], solved[b][key]))
+        pair["ok"] = pair["max_rel_qdd"] <= tol
+        pairs.append(pair)
+    return {"rows": row_labels(robot), "mobility": robot.mobility,
+            "states": [{"q": s.q.tolist(), "qd": s.qd.tolist(), "tau": s.tau.tolist(),
+                        "engines": {name: {"qdd": v["qdd"][k], "lam": v["lam"][k]} for name, v in solved.items()}}
+                       for k, s in enumerate(sampled)],
+            "how": how, "unsupported": unsupported, "pairs": pairs, "ok": all(p["ok"] for p in pairs)}
 
 
 def disagreements(report: dict) -> list[str]:
@@ -103,4 +151,8 @@ def disagreements(report: dict) -> list[str]:
             if not value <= tol:
                 found.append(f"{pair['a']} and {pair['b']} disagree on {label}: largest relative difference "
                              f"{value:.3g} > tol {tol:g}")
+    for pair in (report.get("constrained") or {}).get("pairs", []):
+        if not pair["ok"]:
+            found.append(f"{pair['a']} and {pair['b']} disagree on the constrained accelerations q'' (10.40): "
+                         f"largest relative difference {pair['max_rel_qdd']:.3g} > tol {pair['tol']:g}")
     return found

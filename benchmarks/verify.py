@@ -10,6 +10,14 @@ against the reduction, the identities; and ``a``, ``Γ^s``, ``Q`` in float64 at
 the engine states.  The parent compares methods pairwise (exactly) and each
 method with Pinocchio, MuJoCo and PyBullet (``M``, ``C q̇``, ``g``; and ``C``
 itself against Pinocchio's Christoffel-consistent Coriolis matrix).
+
+A constrained robot (closed loops, coupled joints; form (10.40)) gets, besides: in the child, the exact
+check that the multiplier terms are ``−λ_ν ∂f^ν/∂q^γ`` (in the reduction), and at consistent states the
+KKT forward dynamics ``q̈``, ``λ`` from the method's ``M``, ``h``, ``g``, that the reactions do no work,
+the reduced form's identities and, for one method, a short motion's energy and constraint drift
+(:mod:`eombench.benchmarks.constrained`); in the parent, every method's ``q̈`` and ``λ`` against each
+other, Pinocchio's constrained dynamics (:data:`PINOCCHIO_CONSTRAINED_TOL`) and MuJoCo's soft equality
+constraints (:data:`MUJOCO_CONSTRAINED_TOL`).
 """
 
 from __future__ import annotations
@@ -26,6 +34,13 @@ from eombench.methods.registry import get_method, method_names
 from . import reduction
 from .compare import relative_difference
 
+PINOCCHIO_CONSTRAINED_TOL = 1e-9
+"""``q̈`` and ``λ`` against Pinocchio's constrained dynamics, relative (hard constraints, the same model)."""
+MUJOCO_CONSTRAINED_TOL = 2e-2
+"""``q̈`` against MuJoCo's equality constraints, relative: they are soft (impedance at most 0.9999, so a
+regularizer of 1e-4 of the constraint-space inertia's diagonal); measured on the catalogue and test
+mechanisms with the stiffest settings, 2e-5 (five_bar) to 1.3e-2 (a spatial weld) — see the README."""
+
 
 @dataclass
 class MethodOutcome:
@@ -39,9 +54,14 @@ class MethodOutcome:
     reduction: reduction.Reduction | None = None
     numeric: reduction.Canonical | None = None
     checks: list = field(default_factory=list)
+    qdd: np.ndarray | None = None     # constrained robots: KKT accelerations at the consistent states
+    lam: np.ndarray | None = None     # and multipliers
+    motion: dict | None = None        # the simulated motion's drifts (one method per robot)
+    at_rest: tuple | None = None      # (q̈, λ) at the same states with q̇ = 0
 
 
-def _child(conn, method_name: str, robot, points, q_states, backend: str) -> None:
+def _child(conn, method_name: str, robot, points, q_states, backend: str, consistent=None,
+           simulate: bool = False) -> None:
     try:
         method = get_method(method_name)
         formed = method.form(robot.exact(), backend)
@@ -49,8 +69,12 @@ def _child(conn, method_name: str, robot, points, q_states, backend: str) -> Non
         reduced = reduction.reduce_formed(formed, points)
         numeric = reduction.float_canonical(formed, q_states)
         reduced.checks.append(reduction.positive_definite(method_name, numeric))
-        conn.send(MethodOutcome(method_name, "ok", formed.seconds, time.perf_counter() - start,
-                                reduction=reduced, numeric=numeric, checks=reduced.checks))
+        outcome = MethodOutcome(method_name, "ok", formed.seconds, reduce_seconds=float("nan"),
+                                reduction=reduced, numeric=numeric, checks=reduced.checks)
+        if consistent:
+            _constrained_child(outcome, formed, consistent, simulate)
+        outcome.reduce_seconds = time.perf_counter() - start
+        conn.send(outcome)
     except Exception as error:  # noqa: BLE001 - reported as the method's error
         conn.send(MethodOutcome(method_name, "error", error=f"{type(error).__name__}: {error}",
                                 checks=[reduction.Check(method_name, "formation", False,
@@ -59,11 +83,36 @@ def _child(conn, method_name: str, robot, points, q_states, backend: str) -> Non
         conn.close()
 
 
-def run_method(method_name: str, robot, points, q_states, *, timeout: float, backend: str = "sympy") -> MethodOutcome:
+def _constrained_child(outcome: MethodOutcome, formed, consistent, simulate: bool) -> None:
+    """(10.40) at consistent states: KKT ``q̈``, ``λ`` from the method's own terms, the reactions' work,
+    the reduced form's identities, and (``simulate``) a short motion under gravity."""
+    from . import constrained
+
+    name, robot = outcome.method, formed.robot
+    graph = formed.backend.graph(formed.residuals)
+    qdd, lam, terms = constrained.method_dynamics(graph, robot, consistent)
+    outcome.qdd, outcome.lam = qdd, lam
+    rest = [constrained.ConsistentState(s.q, 0 * s.qd, s.tau) for s in consistent]
+    outcome.at_rest = constrained.method_dynamics(graph, robot, rest)[:2]
+    checks = [constrained.reactions_do_no_work(name, robot, consistent, qdd, terms)]
+    checks += constrained.reduced_form_checks(name, robot, lambda qs: reduction.float_canonical(formed, qs),
+                                              consistent)
+    if simulate:
+        motion = constrained.simulate(graph, robot, consistent[0])
+        checks += constrained.motion_checks(name, motion)
+        outcome.motion = {"method": name, "seconds": constrained.SIMULATED_SECONDS,
+                          "energy_drift": motion.energy_drift, "constraint_drift": motion.constraint_drift,
+                          "energy_bound": constrained.ENERGY_BOUND, "drift_bound": constrained.DRIFT_BOUND}
+    outcome.checks.extend(checks)
+
+
+def run_method(method_name: str, robot, points, q_states, *, timeout: float, backend: str = "sympy",
+               consistent=None, simulate: bool = False) -> MethodOutcome:
     """Form and reduce one method in a fresh process, ended after ``timeout`` seconds."""
     ctx = mp.get_context("fork")
     parent, child = ctx.Pipe(duplex=False)
-    proc = ctx.Process(target=_child, args=(child, method_name, robot, points, q_states, backend), daemon=True)
+    proc = ctx.Process(target=_child, args=(child, method_name, robot, points, q_states, backend, consistent,
+                                            simulate), daemon=True)
     start = time.perf_counter()
     proc.start()
     child.close()
@@ -129,11 +178,18 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
     sampled = random_states(robot.numeric(), states, seed)
     q_states = np.array([q for q, _, _ in sampled]).reshape(len(sampled), robot.dof)
 
+    consistent = None
+    if robot.constraints:
+        from .constrained import consistent_states
+
+        consistent = consistent_states(robot, states, seed)
+    simulated = "newton_euler" if "newton_euler" in methods else methods[0]
     outcomes: dict[str, MethodOutcome] = {}
     for m in methods:
         if progress:
             progress(f"forming {m}")
-        outcomes[m] = run_method(m, robot, points, q_states, timeout=timeout)
+        outcomes[m] = run_method(m, robot, points, q_states, timeout=timeout, consistent=consistent,
+                                 simulate=consistent is not None and m == simulated)
 
     identities = [c.as_dict() for o in outcomes.values() for c in o.checks]
     formed = [o for o in outcomes.values() if o.status == "ok"]
@@ -153,6 +209,11 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
                 max_rel = max(worst.values())
                 engine_rows.append({"method": o.method, "engine": name, "max_rel_error": max_rel,
                                     "max_rel": worst, "ok": bool(max_rel <= tol)})
+    constrained_report = None
+    if consistent is not None:
+        if progress:
+            progress("constrained dynamics: methods and engines")
+        constrained_report = _constrained_report(robot, consistent, formed, engines)
     report = {
         "robot": robot.name,
         "dof": robot.dof,
@@ -167,11 +228,65 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
         "engines": engine_rows,
         "identities": identities,
     }
+    if constrained_report is not None:
+        report["constrained"] = constrained_report
     report["ok"] = bool(all(o.status == "ok" for o in outcomes.values())
                         and all(c["ok"] for c in identities)
                         and all(p["equal"] for p in pairs)
-                        and all(e["ok"] for e in engine_rows))
+                        and all(e["ok"] for e in engine_rows)
+                        and (constrained_report is None or constrained_report["ok"]))
     return report
+
+
+def _constrained_report(robot, consistent, formed: list[MethodOutcome], engines) -> dict:
+    """Every method's KKT ``q̈``, ``λ`` against the first method's, Pinocchio's and MuJoCo's."""
+    from eombench.robots.constraints import JointCoupling, numerics, row_labels
+
+    from .constrained import ConsistentState, multipliers_from_reaction
+    from .engines import get_engine
+    from .engines.base import ConstraintsUnsupported
+
+    numeric = robot.numeric() if robot.is_parametric else robot
+    N = numerics(numeric)
+    nonlinear_coupling = any(isinstance(c, JointCoupling) and c.degree > 1 for c in robot.constraints)
+    rows = []
+    solved = [o for o in formed if o.qdd is not None]
+    if solved:
+        reference = solved[0]
+        for o in solved[1:]:
+            rows.append({"method": o.method, "against": reference.method, **_worst(o.qdd, o.lam, reference.qdd,
+                                                                                 reference.lam),
+                         "tol": PINOCCHIO_CONSTRAINED_TOL, "how": "KKT of each method's own M, h, g"})
+    engine_rows = []
+    for name in engines or ():
+        tol = PINOCCHIO_CONSTRAINED_TOL if name == "pinocchio" else MUJOCO_CONSTRAINED_TOL
+        # MuJoCo's joint equality leaves out a nonlinear coupling's p''(q_i) q̇_i²: compare it at rest
+        at_rest = name == "mujoco" and nonlinear_coupling
+        states = [ConsistentState(s.q, 0 * s.qd, s.tau) for s in consistent] if at_rest else consistent
+        try:
+            with get_engine(name)(numeric) as engine:
+                results = [engine.constrained_dynamics(s.q, s.qd, s.tau) for s in states]
+        except ConstraintsUnsupported as error:
+            engine_rows.append({"engine": name, "status": "not applicable", "detail": str(error)})
+            continue
+        qdd = np.array([r.qdd for r in results])
+        lam = np.array([multipliers_from_reaction(N.J(s.q), r.reaction) for s, r in zip(states, results)])
+        for o in solved:
+            worst = _worst(*(o.at_rest if at_rest else (o.qdd, o.lam)), qdd, lam)
+            engine_rows.append({"engine": name, "method": o.method, "status": "ok", **worst, "tol": tol,
+                                "ok": bool(worst["qdd"] <= tol and (name != "pinocchio" or worst["lam"] <= tol)),
+                                "how": results[0].method + (" at rest (q̇ = 0)" if at_rest else "")})
+    for r in rows:
+        r["ok"] = bool(r["qdd"] <= r["tol"] and r["lam"] <= r["tol"])
+    motion = next((o.motion for o in formed if o.motion is not None), None)
+    return {"rows": row_labels(robot), "mobility": robot.mobility, "states": len(consistent),
+            "methods": rows, "engines": engine_rows, "motion": motion,
+            "ok": all(r["ok"] for r in rows) and all(e.get("ok", True) for e in engine_rows)}
+
+
+def _worst(qdd, lam, ref_qdd, ref_lam) -> dict:
+    return {"qdd": max(relative_difference(a, b) for a, b in zip(qdd, ref_qdd)),
+            "lam": max(relative_difference(a, b) for a, b in zip(lam, ref_lam))}
 
 
 def failures(report: dict) -> list[str]:
@@ -190,4 +305,13 @@ def failures(report: dict) -> list[str]:
         if not e["ok"]:
             parts = ", ".join(f"{k} {v:.3g}" for k, v in e["max_rel"].items())
             out.append(f"method '{e['method']}' disagrees with {e['engine']} beyond tol {report['tol']:g}: {parts}")
+    constrained = report.get("constrained") or {}
+    for r in constrained.get("methods", []):
+        if not r["ok"]:
+            out.append(f"constrained dynamics (10.40): methods '{r['method']}' and '{r['against']}' differ: q̈ "
+                       f"{r['qdd']:.3g}, λ {r['lam']:.3g} (tol {r['tol']:g})")
+    for e in constrained.get("engines", []):
+        if e["status"] == "ok" and not e["ok"]:
+            out.append(f"constrained dynamics (10.40): method '{e['method']}' and {e['engine']} differ: q̈ "
+                       f"{e['qdd']:.3g}, λ {e['lam']:.3g} (tol {e['tol']:g}; {e['how']})")
     return out

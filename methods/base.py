@@ -75,6 +75,13 @@ class Formed:
     generalized_forces: list | None = None
     intermediates: dict[str, Any] = field(default_factory=dict)
     seconds: float = float("nan")
+    reduced: bool = False
+    """For a constrained robot: the residuals are the reduced equations in independent coordinates
+    (one per degree of freedom, no multipliers) — a tool such as ``KanesMethod`` with dependent speeds.
+    Then :attr:`accelerations` gives ``q̈`` at consistent states for the check; otherwise the residuals are
+    (10.40) in all tree coordinates with the multipliers ``λ`` (:attr:`Coordinates.lam`)."""
+    accelerations: Any = None
+    """``accelerations(q, q̇, τ) -> q̈`` (arrays ``(S, n)``) of a reduced result, at consistent states."""
 
     @property
     def forms_canonical(self) -> bool:
@@ -103,7 +110,7 @@ class FormationMethod(abc.ABC):
         with backend.formation_context():
             formed = self._form(robot, backend)
         formed.seconds = time.perf_counter() - start
-        if len(formed.residuals) != robot.dof:
+        if len(formed.residuals) != (robot.mobility if formed.reduced else robot.dof):
             raise RuntimeError(f"method '{self.name}' formed {len(formed.residuals)} equations for a robot "
                                f"with {robot.dof} coordinates")
         return formed

@@ -84,8 +84,9 @@ class Graph:
             symbol name -> scalar or numpy array (all arrays of one shape).
         number
             ``"float"`` (float64), ``"exact"`` (rationals; every constant must be
-            rational and every trig argument a symbol listed in ``cos_sin``), or
-            ``"mp"`` (mpmath numbers at the current ``mpmath.mp.prec``).
+            rational and every trig argument a symbol listed in ``cos_sin``),
+            ``"mp"`` (mpmath numbers at the current ``mpmath.mp.prec``), or
+            ``"casadi"`` (the values are CasADi ``SX``: the graph rebuilt as a CasADi expression).
         cos_sin
             exact mode: symbol name -> (cos, sin) arrays of rationals, e.g. from
             the rational parametrisation of the unit circle.
@@ -185,6 +186,10 @@ def _exact_constant(c):
 def _trig(number: str):
     if number == "float":
         return np.sin, np.cos
+    if number == "casadi":
+        import casadi
+
+        return casadi.sin, casadi.cos
     if number == "mp":
         import mpmath
 

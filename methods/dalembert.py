@@ -44,7 +44,11 @@ on which the reactions of ideal constraints do no work (second line of
         + \\tau_\\gamma = 0 ,
 
 with gravity as the active force (``F_R(i) = m_i g``, ``M^a_Ci = 0``) and the
-drive ``τ_γ``.  The residual is the negative of that left-hand side, so that it
+drive ``τ_γ``.  Constraints (10.40): the reactions of the cuts are not ideal for the tree,
+so their virtual work stays in the sum — the cut's force ``F_c`` on the
+displacement ``δr_P = Σ_γ (∂r_P/∂q^γ) δq^γ`` of its point and its couple ``M_c``
+on ``δθ_i``: ``+ Σ_cuts (F_c·∂r_P/∂q^γ + M_c·Ω_γ(i))``, which is
+``λ_ν ∂f^ν/∂q^γ``.  The residual is the negative of that left-hand side, so that it
 reads ``Σ a q̈ + ΣΣ Γ q̇ q̇ − Q − τ`` (10.9).  The method forms no ``a``, ``Γ``,
 ``Q`` of its own: the harness reads them off the residuals.
 
@@ -68,18 +72,18 @@ from __future__ import annotations
 from ..robots.model import Robot
 from .algebra import Backend, Vec
 from .base import Formed, FormationMethod
-from .kinematics import (angular_velocity, angular_velocity_coefficients, coordinates, forward_kinematics, gravity,
-                         moved_by)
+from .kinematics import (angular_velocity, angular_velocity_coefficients, coordinates, cut_reactions,
+                         forward_kinematics, gravity, moved_by)
 
 
 class Method(FormationMethod):
     name = "dalembert"
     title = "D'Alembert's principle (inertial forces, virtual displacements)"
-    equations = ("10.10", "10.11", "10.13", "10.24", "10.25", "10.26", "10.9")
+    equations = ("10.10", "10.11", "10.13", "10.24", "10.25", "10.26", "10.9", "10.40")
 
     def _form(self, robot: Robot, backend: Backend) -> Formed:
         n = robot.dof
-        x = coordinates(backend, n)
+        x = coordinates(backend, n, robot.constraint_rows)
         bodies = forward_kinematics(robot, backend, x.q)
         zero = Vec((backend.zero,) * 3)
         g = gravity(robot, backend)
@@ -127,6 +131,16 @@ class Method(FormationMethod):
                 if gamma in Omega[i]:
                     total = total + M_in[i].dot(delta_theta[i][gamma])
             virtual_work.append(total)
+
+        # (10.40) virtual work of the cuts' reactions: F_c on δr_P = ∂r_P/∂q^γ δq^γ, M_c on δθ_i = Ω_γ(i) δq^γ
+        reactions = cut_reactions(robot, backend, bodies, x.q, x.lam)
+        for cut in reactions:
+            for gamma in moves[cut.body]:
+                delta_P = cut.point.map(lambda e: backend.diff(e, x.q[gamma]))        # ∂r_P/∂q^γ
+                work = cut.force.dot(delta_P)
+                if gamma in Omega[cut.body]:
+                    work = work + cut.moment.dot(delta_theta[cut.body][gamma])
+                virtual_work[gamma] = virtual_work[gamma] + work
 
         return Formed(
             method=self.name, robot=robot, backend=backend, coordinates=x,

@@ -45,6 +45,21 @@ The reactions drop out because the constraints are ideal (second line of
 the drives ``τ_γ`` add to ``Q_γ``.  The method forms ``a``, ``Γ`` and ``Q``
 itself and writes the residuals of (10.9) from them.
 
+Constraints (10.40).  Where the tree's coordinates are tied by constraints,
+the reactions of the cuts are not ideal for the tree: the cut's force
+``F_c`` at the point ``P`` of body ``i`` and its couple ``M_c`` (a weld; a
+coupling's drive) reduce to the centre of mass as ``F_c`` and
+``M_c + (r_P − r_i) × F_c``, and are projected like the active forces,
+
+.. math::
+
+    Q^r_\\gamma = \\sum_{\\text{cuts}} \\left(\\vec F_c\\cdot\\vec T_{\\gamma(i)}
+        + \\left(\\vec M_c + (\\vec r_P - \\vec r_i)\\times\\vec F_c\\right)\\cdot
+        \\vec\\Omega_{\\gamma(i)}\\right) = \\lambda_\\nu \\frac{\\partial f^\\nu}{\\partial q^\\gamma} ,
+
+with ``F_c``, ``M_c`` linear in the multipliers ``λ_ν``
+(:func:`~eombench.methods.kinematics.cut_reactions`).
+
 Only the coordinates that move a body enter its coefficients, so every sum
 runs over those (``T_α(i) = Ω_α(i) = 0`` for a joint ``α`` that does not carry
 body ``i``).
@@ -67,17 +82,17 @@ from __future__ import annotations
 from ..robots.model import Robot
 from .algebra import Backend, Vec
 from .base import Formed, FormationMethod
-from .kinematics import coordinates, forward_kinematics, gravity, moved_by
+from .kinematics import coordinates, cut_reactions, forward_kinematics, gravity, moved_by
 
 
 class Method(FormationMethod):
     name = "general_laws"
     title = "General laws of mechanics (momentum and angular-momentum theorems, projected on T and Ω)"
-    equations = ("10.1", "10.2", "10.3", "10.6", "10.8", "10.9", "10.10")
+    equations = ("10.1", "10.2", "10.3", "10.6", "10.8", "10.9", "10.10", "10.40")
 
     def _form(self, robot: Robot, backend: Backend) -> Formed:
         n = robot.dof
-        x = coordinates(backend, n)
+        x = coordinates(backend, n, robot.constraint_rows)
         bodies = forward_kinematics(robot, backend, x.q)
         zero = Vec((backend.zero,) * 3)
         moves = [moved_by(robot, i) for i in range(n)]          # the α with T_α(i), Ω_α(i) ≠ 0
@@ -150,7 +165,18 @@ class Method(FormationMethod):
                 total = total + active_force[i].dot(T[i][gamma])
             Q.append(total)
 
-        # (10.9) Σ_α a_αγ q̈^α + Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β − Q_γ − τ_γ
+        # (10.40) generalized reactions of the cuts: F_c and M_c + (r_P − r_i) × F_c projected on T_γ(i), Ω_γ(i)
+        reactions = cut_reactions(robot, backend, bodies, x.q, x.lam)
+        Q_r = [backend.zero] * n
+        for cut in reactions:
+            i = cut.body
+            couple = cut.moment + (cut.point - bodies[i].com).cross(cut.force)     # reduced to C_i
+            for gamma in moves[i]:
+                Q_r[gamma] = Q_r[gamma] + cut.force.dot(T[i][gamma])
+                if bodies[gamma].revolute:
+                    Q_r[gamma] = Q_r[gamma] + couple.dot(Omega[i][gamma])
+
+        # (10.9) Σ_α a_αγ q̈^α + Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β − Q_γ − τ_γ (− Q^r_γ, (10.40))
         residuals = []
         for gamma in range(n):
             total = backend.zero
@@ -161,11 +187,13 @@ class Method(FormationMethod):
                 for beta in range(n):
                     if not backend.is_zero(christoffel[alpha][beta][gamma]):
                         total = total + christoffel[alpha][beta][gamma] * x.qd[alpha] * x.qd[beta]
-            residuals.append(total - Q[gamma] - x.tau[gamma])
+            residuals.append(total - Q[gamma] - x.tau[gamma] - Q_r[gamma] if reactions else
+                             total - Q[gamma] - x.tau[gamma])
 
         return Formed(
             method=self.name, robot=robot, backend=backend, coordinates=x, residuals=residuals,
             metric_tensor=a, christoffel=christoffel, generalized_forces=Q,
             intermediates={"T_alpha(i)": T, "Omega_alpha(i)": Omega, "Gamma_alphabeta(i)": Gamma,
-                           "b_alpha(i)": b, "d_alphabeta(i)": d, "F_R(i)": active_force},
+                           "b_alpha(i)": b, "d_alphabeta(i)": d, "F_R(i)": active_force,
+                           **({"Q_r": Q_r} if reactions else {})},
         )

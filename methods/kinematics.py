@@ -12,28 +12,31 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ..robots.model import Robot
+from ..robots.constraints import JointCoupling, Weld
+from ..robots.model import IDENTITY3, ZERO3, Robot
 from .algebra import Backend, Mat, Vec, axis_rotation, mat, vec
 
 
 @dataclass(frozen=True)
 class Coordinates:
-    """The symbols of a formation: ``q``, ``q̇``, ``q̈`` and the joint drives ``τ``."""
+    """The symbols of a formation: ``q``, ``q̇``, ``q̈``, the joint drives ``τ`` and, for a
+    constrained robot, the multipliers ``λ_ν`` of its kept constraint rows (10.40)."""
 
     q: list
     qd: list
     qdd: list
     tau: list
+    lam: list = ()
 
     @property
     def n(self) -> int:
         return len(self.q)
 
 
-def coordinates(backend: Backend, n: int) -> Coordinates:
-    """Symbols ``q1..qn``, ``dq1..dqn``, ``ddq1..ddqn``, ``tau1..taun``."""
+def coordinates(backend: Backend, n: int, multipliers: int = 0) -> Coordinates:
+    """Symbols ``q1..qn``, ``dq1..dqn``, ``ddq1..ddqn``, ``tau1..taun`` and ``lam1..lamm``."""
     return Coordinates(backend.symbols("q", n), backend.symbols("dq", n), backend.symbols("ddq", n),
-                       backend.symbols("tau", n))
+                       backend.symbols("tau", n), backend.symbols("lam", multipliers) if multipliers else [])
 
 
 @dataclass(frozen=True)
@@ -127,3 +130,86 @@ def angular_velocity(coefficients: dict[int, Vec], qd: list, zero: Vec) -> Vec:
     for alpha, e in coefficients.items():
         w = w + e * qd[alpha]
     return w
+
+
+# ---------------------------------------------------------------------------
+# Constraints (10.40): where the cuts are, and what their multipliers stand for
+# ---------------------------------------------------------------------------
+
+
+def link_frame(backend: Backend, bodies: list[BodyFrame], link: int) -> tuple[Mat, Vec]:
+    """World rotation and origin of link ``link`` (``0``: the fixed base, the world frame)."""
+    if link == 0:
+        return mat(backend, IDENTITY3), vec(backend, ZERO3)
+    return bodies[link - 1].R, bodies[link - 1].position
+
+
+def body_of(link: int) -> int | None:
+    """The body (= coordinate) index of a link; ``None`` for the base, which does not move."""
+    return None if link == 0 else link - 1
+
+
+@dataclass(frozen=True)
+class CutReaction:
+    """A force ``force`` applied at the world point ``point`` of body ``body`` and a couple ``moment``
+    (world axes), linear in the multipliers ``λ``."""
+
+    body: int
+    point: Vec
+    force: Vec
+    moment: Vec
+
+
+def cut_reactions(robot: Robot, backend: Backend, bodies: list[BodyFrame], q: list, lam: list) -> list[CutReaction]:
+    """The reactions of the cuts that the multipliers ``λ_ν`` stand for (the table of
+    :mod:`eombench.robots.constraints`), on the moving bodies only.
+
+    * loop closure: ``F = Σ λ_ν e_ν`` (world axes, kept rows) on body 1 at ``P1``, ``−F`` on body 2 at ``P2``;
+    * weld: the same force at the frame origins, and the couple ``μ = F_1 Bᵀ λ_rot``
+      (``B = ½(tr G · I − G)``, ``G = F_1ᵀ F_2``) on body 1, ``−μ`` on body 2;
+    * joint coupling ``q_j = p(q_i)``: a drive ``λ`` across joint ``j`` (a couple ``λ e_j`` on body ``j``
+      and ``−λ e_j`` on its parent, or for a prismatic joint a force pair along ``e_j`` at one point) and
+      ``−λ p'(q_i)`` across joint ``i``.
+    """
+    zero = Vec((backend.zero,) * 3)
+    half = backend.constant(1) / 2
+    out: list[CutReaction] = []
+
+    def on(link, point, force, moment):
+        if body_of(link) is not None:
+            out.append(CutReaction(body_of(link), point, force, moment))
+
+    def across(joint: int, drive):
+        """A drive across joint ``joint``: on its body, and the opposite on its parent, at one point."""
+        b = bodies[joint]
+        force, moment = (zero, b.axis * drive) if b.revolute else (b.axis * drive, zero)
+        on(joint + 1, b.position, force, moment)
+        on(robot.joints[joint].parent, b.position, -force, -moment)
+
+    nu = 0
+    for c in robot.constraints:
+        values = [backend.zero] * c.size            # λ on the kept rows, 0 on the dropped ones
+        for r in c.rows:
+            values[r] = lam[nu]
+            nu += 1
+        if isinstance(c, JointCoupling):
+            slope, power = backend.zero, backend.constant(1)          # p'(q_i) = Σ_k k c_k q_i^(k−1)
+            for k, ck in enumerate(c.coefficients[1:], start=1):
+                slope = slope + backend.constant(ck) * k * power
+                power = power * q[c.leader]
+            across(c.joint, values[0])
+            across(c.leader, -(values[0] * slope))
+            continue
+        (R1, p1), (R2, p2) = link_frame(backend, bodies, c.body1), link_frame(backend, bodies, c.body2)
+        F = Vec(values[:3])
+        couple = zero
+        if isinstance(c, Weld):
+            F1, F2 = R1 @ mat(backend, c.rotation1), R2 @ mat(backend, c.rotation2)
+            G = F1.T @ F2                                              # relative rotation of the weld frames
+            trace = G[0, 0] + G[1, 1] + G[2, 2]
+            B_T = Mat(tuple(((trace if i == j else backend.zero) - G[j, i]) * half for j in range(3))
+                      for i in range(3))
+            couple = F1 @ (B_T @ Vec(values[3:]))                      # μ = F_1 Bᵀ λ_rot
+        on(c.body1, p1 + R1 @ vec(backend, c.point1), F, couple)
+        on(c.body2, p2 + R2 @ vec(backend, c.point2), -F, -couple)
+    return out

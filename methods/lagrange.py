@@ -27,6 +27,22 @@ are form (10.9) with ``a_αγ`` of (10.8), the Christoffel symbols
 ``Q_γ = −∂Π/∂q^γ``; but the method does not form ``a``, ``Γ``, ``Q``
 itself: the harness reads them off the residuals.
 
+Constraints (10.40).  For a robot whose tree coordinates are tied by
+holonomic constraints ``f^ν(q) = 0`` (closed loops, coupled joints) the
+Lagrangian gains the constraint equations with the multipliers ``λ_ν``,
+``L* = T − Π + λ_ν f^ν``, whose derivative brings the cut's generalized
+reaction ``λ_ν ∂f^ν/∂q^γ`` into the same residuals:
+
+.. math::
+
+    E_\\gamma = \\frac{d}{dt}\\frac{\\partial T}{\\partial\\dot q^\\gamma}
+        - \\frac{\\partial T}{\\partial q^\\gamma} + \\frac{\\partial \\Pi}{\\partial q^\\gamma}
+        - \\tau_\\gamma - \\frac{\\partial (\\lambda_\\nu f^\\nu)}{\\partial q^\\gamma} .
+
+The method writes ``f`` from its own kinematics: the world positions of the
+two points of a loop closure, the relative rotation of a weld's frames, the
+coordinates of a coupling.
+
 Examples
 --------
 >>> from eombench.robots.catalogue import get_robot
@@ -44,20 +60,22 @@ Planning and Control*, Springer 2009, §7.1 (Lagrange formulation).
 
 from __future__ import annotations
 
+from ..robots.constraints import JointCoupling, Weld, vee_skew
 from ..robots.model import Robot
-from .algebra import Backend, Vec
+from .algebra import Backend, Vec, mat, vec
 from .base import Formed, FormationMethod
-from .kinematics import angular_velocity, angular_velocity_coefficients, coordinates, forward_kinematics, gravity
+from .kinematics import (BodyFrame, angular_velocity, angular_velocity_coefficients, coordinates, forward_kinematics,
+                         gravity, link_frame)
 
 
 class Method(FormationMethod):
     name = "lagrange"
     title = "Lagrange's equations of the second kind (kinetic and potential energy)"
-    equations = ("8.7", "10.9")
+    equations = ("8.7", "10.9", "10.40")
 
     def _form(self, robot: Robot, backend: Backend) -> Formed:
         n = robot.dof
-        x = coordinates(backend, n)
+        x = coordinates(backend, n, robot.constraint_rows)
         bodies = forward_kinematics(robot, backend, x.q)
         zero = Vec((backend.zero,) * 3)
         g = gravity(robot, backend)
@@ -80,9 +98,42 @@ class Method(FormationMethod):
         dT_dq = [backend.diff(T, x.q[gamma]) for gamma in range(n)]                          # ∂T/∂q^γ
         dPi_dq = [backend.diff(Pi, x.q[gamma]) for gamma in range(n)]                        # ∂Π/∂q^γ = −Q_γ
 
+        # (10.40) λ_ν f^ν in the Lagrangian: its derivative is the cut's generalized reaction
+        f = constraint_equations(robot, backend, bodies, x.q)
+        lam_f = backend.zero
+        for lam, f_nu in zip(x.lam, f):
+            lam_f = lam_f + lam * f_nu
+        reaction = [backend.diff(lam_f, x.q[gamma]) if f else backend.zero for gamma in range(n)]   # λ_ν ∂f^ν/∂q^γ
+
+        intermediates = {"r_dot(i)": r_dot, "omega(i)": omega, "T": T, "Pi": Pi, "dT_dqd": dT_dqd,
+                         "d/dt dT_dqd": ddt_dT_dqd, "dT_dq": dT_dq, "dPi_dq": dPi_dq}
+        if f:
+            intermediates.update({"f": f, "lambda f": lam_f, "d(lambda f)/dq": reaction})
         return Formed(
             method=self.name, robot=robot, backend=backend, coordinates=x,
-            residuals=[ddt_dT_dqd[gamma] - dT_dq[gamma] + dPi_dq[gamma] - x.tau[gamma] for gamma in range(n)],
-            intermediates={"r_dot(i)": r_dot, "omega(i)": omega, "T": T, "Pi": Pi, "dT_dqd": dT_dqd,
-                           "d/dt dT_dqd": ddt_dT_dqd, "dT_dq": dT_dq, "dPi_dq": dPi_dq},
+            residuals=[ddt_dT_dqd[gamma] - dT_dq[gamma] + dPi_dq[gamma] - x.tau[gamma] - reaction[gamma]
+                       for gamma in range(n)],
+            intermediates=intermediates,
         )
+
+
+def constraint_equations(robot: Robot, backend: Backend, bodies: list[BodyFrame], q: list) -> list:
+    """The kept rows ``f^ν(q)`` of the robot's constraints, from the bodies' frames: ``r_P1 − r_P2`` for a
+    loop closure; that and ``½ vee(Gᵀ − G)`` of the weld frames' relative rotation ``G = F_1ᵀ F_2`` for a
+    weld; ``q_j − Σ c_k q_i^k`` for a coupling."""
+    f = []
+    for c in robot.constraints:
+        if isinstance(c, JointCoupling):
+            follow, power = backend.zero, backend.constant(1)
+            for ck in c.coefficients:
+                follow = follow + backend.constant(ck) * power
+                power = power * q[c.leader]
+            rows = [q[c.joint] - follow]
+        else:
+            (R1, p1), (R2, p2) = link_frame(backend, bodies, c.body1), link_frame(backend, bodies, c.body2)
+            rows = list((p1 + R1 @ vec(backend, c.point1)) - (p2 + R2 @ vec(backend, c.point2)))
+            if isinstance(c, Weld):
+                G = (R1 @ mat(backend, c.rotation1)).T @ (R2 @ mat(backend, c.rotation2))
+                rows += list(vee_skew(G.rows))
+        f += [rows[r] for r in c.rows]
+    return f

@@ -28,7 +28,12 @@ Inward pass, over the children ``k`` of ``i``:
     n_i = N_i + c_i\\times F_i + \\sum_k \\left(R_k n_k + p_k\\times R_k f_k\\right)
 
 and the joint force of drive ``γ``: ``τ_γ = z·n_γ`` (revolute) or ``z·f_γ``
-(prismatic).  The equations of motion are ``τ(q, q̇, q̈) − τ = 0``; the method
+(prismatic).  Constraints (10.40): the cut's force ``F_c`` at the point ``P`` of body ``i`` and its
+couple ``M_c`` are external loads of the recursion, in body axes
+``f^e_i = R_iᵀ F_c`` and, about the body origin, ``n^e_i = R_iᵀ(M_c + (r_P − o_i) × F_c)``;
+the inward pass carries ``f_i = F_i − f^e_i + …`` and ``n_i = N_i + c_i × F_i − n^e_i + …``,
+so the joint forces come out short by the generalized reaction ``λ_ν ∂f^ν/∂q^γ``.
+The equations of motion are ``τ(q, q̇, q̈) − τ = 0``; the method
 gives no ``a``, ``Γ``, ``Q`` of its own: the harness reads them off as
 ``a = ∂τ/∂q̈``, ``Γ_αβ,γ = ½ ∂²τ_γ/∂q̇^α∂q̇^β``, ``Q = −τ(q, 0, 0)``.
 
@@ -44,16 +49,16 @@ from __future__ import annotations
 from ..robots.model import Robot
 from .algebra import Backend, Vec
 from .base import Formed, FormationMethod
-from .kinematics import coordinates, forward_kinematics, gravity
+from .kinematics import coordinates, cut_reactions, forward_kinematics, gravity
 
 
 class Method(FormationMethod):
     name = "newton_euler"
     title = "Newton–Euler, recursive (outward kinematics, inward forces)"
-    equations = ("10.1", "10.2", "10.9")
+    equations = ("10.1", "10.2", "10.9", "10.40")
 
     def _form(self, robot: Robot, backend: Backend) -> Formed:
-        x = coordinates(backend, robot.dof)
+        x = coordinates(backend, robot.dof, robot.constraint_rows)
         bodies = forward_kinematics(robot, backend, x.q)
         zero = Vec((backend.zero,) * 3)
 
@@ -85,6 +90,15 @@ class Method(FormationMethod):
         # Inward pass: joint force f_i and moment n_i, then τ_γ.
         f = list(force)
         n = [moment[b.index] + b.com_local.cross(force[b.index]) for b in bodies]
+        # (10.40) the cuts' reactions as external loads, in body axes about the body origin
+        external = []
+        for cut in cut_reactions(robot, backend, bodies, x.q, x.lam):
+            b = bodies[cut.body]
+            f_e = b.R.T @ cut.force
+            n_e = b.R.T @ (cut.moment + (cut.point - b.position).cross(cut.force))
+            f[cut.body] = f[cut.body] - f_e
+            n[cut.body] = n[cut.body] - n_e
+            external.append((cut.body, f_e, n_e))
         for b in reversed(bodies):
             if b.parent is not None:
                 f_in_parent = b.R_local @ f[b.index]
@@ -96,5 +110,6 @@ class Method(FormationMethod):
             method=self.name, robot=robot, backend=backend, coordinates=x,
             residuals=[tau[g] - x.tau[g] for g in range(robot.dof)],
             intermediates={"omega(i)": omega, "omega_dot(i)": omega_dot, "v_dot(i)": v_dot,
-                           "F(i)": force, "N(i)": moment, "f(i)": f, "n(i)": n, "tau": tau},
+                           "F(i)": force, "N(i)": moment, "f(i)": f, "n(i)": n, "tau": tau,
+                           **({"external (i, f_e, n_e)": external} if external else {})},
         )

@@ -13,16 +13,26 @@ of the handout, with its equation numbers, simplified:
 * Lagrange: ``T``, ``Π`` and the derivatives of Lagrange's equations;
 * Newton–Euler: the outward and the inward recursions;
 
-and every derivation ends in the same form (10.9).  Indices are 1-based, as in
-the handout.  Renderers: text (sympy's pretty printer), Markdown (LaTeX
+and every derivation ends in the same form (10.9).  For a robot with holonomic
+constraints ``f^ν(q) = 0`` (a closed chain cut open into a tree,
+:mod:`eombench.robots.constraints`) each method gains one step with its own
+multiplier term — Lagrange: ``f^ν`` and ``∂(λ_ν f^ν)/∂q^γ``; general laws: the
+cut's reaction ``F_c``, its couple about ``C_i`` and ``Q^r_γ``; d'Alembert: the
+virtual work of ``F_c`` on ``δr_P``; Newton–Euler: the external load ``f_e``,
+``n_e`` and its share of ``τ`` — and the derivation ends in form (10.40): ``a``,
+``Γ``, ``Q`` and ``J = ∂f/∂q``.  Indices are 1-based, as in the handout.  Renderers: text (sympy's pretty printer), Markdown (LaTeX
 between ``$$``), LaTeX, HTML (MathML, which browsers render natively).
 """
 
 from __future__ import annotations
 
+import base64
+import functools
 import html
+import inspect
 import re
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import sympy as sp
 
@@ -55,15 +65,16 @@ class Derivation:
     title: str
     steps: list[Step]
     parameters: dict
+    formed: object = None       # the method's Formed result (sympy, parametric robot)
 
 
 # ---------------------------------------------------------------------------
 # Display symbols: q_1, q̇_1, q̈_1, τ_1, m_1 …
 # ---------------------------------------------------------------------------
 
-_COORDINATE = re.compile(r"^(ddq|dq|q|tau)(\d+)$")
+_COORDINATE = re.compile(r"^(ddq|dq|q|tau|lam)(\d+)$")
 _INDEXED = re.compile(r"^([A-Za-z]+)(\d+)$")
-_DISPLAY_PREFIX = {"q": "q", "dq": "qdot", "ddq": "qddot", "tau": "tau"}
+_DISPLAY_PREFIX = {"q": "q", "dq": "qdot", "ddq": "qddot", "tau": "tau", "lam": "lambda"}
 
 
 def display_name(name: str) -> str:
@@ -97,12 +108,219 @@ def simplified(value):
     return one(value)
 
 
+def factored(value):
+    """Each entry factored where that makes it shorter (``l_2 λ_1 s − lc_2 λ_1 s → (l_2 − lc_2) λ_1 s``); for
+    the small multiplier terms of (10.40)."""
+    def one(e):
+        if e.is_Number:
+            return e
+        f = sp.factor_terms(sp.factor(e))
+        return f if sp.count_ops(f) < sp.count_ops(e) else e
+
+    if isinstance(value, sp.MatrixBase):
+        return value.applyfunc(one)
+    return one(sp.sympify(value))
+
+
 def _vector(v) -> sp.Matrix:
     return sp.Matrix([sp.sympify(c) for c in v])
 
 
 def _nonzero(v) -> bool:
     return any(sp.sympify(c) != 0 for c in v)
+
+
+# ---------------------------------------------------------------------------
+# Constraints (10.40): what the multipliers stand for, and the cut's reactions as each method forms them
+# ---------------------------------------------------------------------------
+
+
+def link_name(robot, link: int) -> str:
+    """Link ``link`` by the joint that moves it ("the coupler"), or "the fixed base"."""
+    if link == 0:
+        return "the fixed base"
+    for j in robot.joints:
+        if j.child == link:
+            return f"the {j.name}"
+    return f"link '{robot.links[link].name}'"
+
+
+def _point(v) -> str:
+    return "(" + ", ".join(sp.sstr(for_display(x)) for x in v) + ")"
+
+
+def _possessive(name: str) -> str:
+    return name + "'s"
+
+
+def describe_cuts(robot) -> str:
+    """One sentence per constraint: where the chain is cut (or which joints are coupled), and its rows."""
+    from eombench.robots.constraints import JointCoupling, LoopClosure
+
+    out, nu = [], 0
+    for c in robot.constraints:
+        rows = [f"f^{nu + k + 1}" for k in range(len(c.rows))]
+        names = ", ".join(f"{c.name}.{c.row_names[r]}" if c.row_names[r] else c.name for r in c.rows)
+        nu += len(c.rows)
+        if isinstance(c, JointCoupling):
+            lead, follow = robot.joints[c.leader].name, robot.joints[c.joint].name
+            out.append(f"the coupling '{c.name}' makes joint '{follow}' follow joint '{lead}' "
+                       f"(q_{c.joint + 1} = p(q_{c.leader + 1}), row {names}: {', '.join(rows)})")
+            continue
+        one, two = link_name(robot, c.body1), link_name(robot, c.body2)
+        what = "loop closure" if isinstance(c, LoopClosure) else "weld"
+        out.append(f"the {what} '{c.name}' holds {_possessive(one)} point P = {_point(c.point1)} on "
+                   f"{'the point ' + _point(c.point2) + ' of the world' if c.body2 == 0 else _possessive(two) + ' point ' + _point(c.point2)}"
+                   f" (rows {names}: {', '.join(rows)} = 0)")
+    return "; ".join(out)
+
+
+def describe_multipliers(robot) -> list[dict]:
+    """For each multiplier ``λ_ν`` (row label, in order): what it is, from the constraint data
+    (:func:`eombench.methods.kinematics.cut_reactions`: a loop closure's ``λ`` is the force the cut
+    applies to body 1 at its point, in world axes)."""
+    from eombench.robots.constraints import JointCoupling, LoopClosure
+
+    out, nu = [], 0
+    for c in robot.constraints:
+        for r in c.rows:
+            nu += 1
+            label = f"{c.name}.{c.row_names[r]}" if c.row_names[r] else c.name
+            if isinstance(c, JointCoupling):
+                follow, lead = robot.joints[c.joint], robot.joints[c.leader]
+                kind = "torque about its axis" if follow.is_revolute else "force along its axis"
+                text = (f"the drive ({kind}) that the coupling adds across joint '{follow.name}' to hold "
+                        f"q_{c.joint + 1} = p(q_{c.leader + 1}); joint '{lead.name}' gets −λ_{nu} p′(q_{c.leader + 1})")
+            else:
+                one, two = link_name(robot, c.body1), link_name(robot, c.body2)
+                axis = c.row_names[r]
+                where = ("at the cut point P, " + _possessive(one) + f" point {_point(c.point1)}"
+                         if isinstance(c, LoopClosure) else "at the weld frame's origin P")
+                if axis in ("x", "y", "z"):
+                    text = (f"the {axis}-component (world axes) of the force that {two} exerts on {one} {where}; "
+                            f"{one} exerts the opposite force on {two}")
+                else:
+                    text = (f"the {axis[1]}-component of the couple μ that {two} exerts on {one} across the weld "
+                            f"(μ = F_1 Bᵀ λ in world axes, = F_1 λ where the weld is closed); {one} exerts −μ on {two}")
+            out.append({"label": label, "symbol": f"λ_{nu}", "index": nu, "text": text})
+    return out
+
+
+def _cut_reactions(formed):
+    """The bodies and the cuts' reactions as the method forms them: its own module's ``cut_reactions``
+    (falling back on the shared kinematics'), on its own coordinates and multipliers."""
+    from eombench.methods import kinematics
+
+    module = inspect.getmodule(type(get_method(formed.method)))
+    reactions = getattr(module, "cut_reactions", kinematics.cut_reactions)
+    x = formed.coordinates
+    bodies = kinematics.forward_kinematics(formed.robot, formed.backend, x.q)
+    return bodies, reactions(formed.robot, formed.backend, bodies, x.q, x.lam)
+
+
+def _multiplier_part(value, lam):
+    """The part of ``value`` (affine in ``λ``) that the multipliers bring: ``Σ_ν λ_ν ∂value/∂λ_ν``."""
+    value = sp.sympify(value)
+    return sp.Add(*[lam_nu * sp.diff(value, lam_nu) for lam_nu in lam])
+
+
+def _constrained(formed) -> bool:
+    return bool(formed.coordinates.lam)
+
+
+def _rows_text(formed) -> str:
+    from eombench.robots.constraints import row_labels
+
+    return ", ".join(f"ν = {k} ({label})" for k, label in enumerate(row_labels(formed.robot), start=1))
+
+
+def _unique(label: str, used: set) -> str:
+    while label in used:
+        label += "′"
+    used.add(label)
+    return label
+
+
+def _general_laws_cut(formed) -> Step:
+    it, n = formed.intermediates, formed.robot.dof
+    bodies, reactions = _cut_reactions(formed)
+    force, couple = {}, {}
+    for cut in reactions:
+        i, F = cut.body, _vector(cut.force)
+        C = _vector(cut.moment) + (_vector(cut.point) - _vector(bodies[i].com)).cross(F)
+        force[i] = force.get(i, sp.zeros(3, 1)) + F
+        couple[i] = couple.get(i, sp.zeros(3, 1)) + C
+    quantities = []
+    for i in sorted(force):
+        quantities.append(Quantity(f"F_c({i + 1})", rf"\vec F_{{c({i + 1})}}", force[i]))
+        if _nonzero(couple[i]):
+            quantities.append(Quantity(f"M^c_C{i + 1}", rf"\vec M^{{c}}_{{C_{{{i + 1}}}}}", couple[i]))
+    Q_r = it.get("Q_r", [0] * n)
+    quantities += [Quantity(f"Q^r_{g + 1}", rf"Q^{{r}}_{{{g + 1}}}", Q_r[g]) for g in range(n)]
+    return Step("Reaction of the cut", "(10.40)",
+                f"Where {describe_cuts(formed.robot)}, the cut's reaction is not ideal for the tree: its force F_c "
+                "(the multipliers λ_ν, world axes; opposite on the other body) and its couple M_c reduce to the "
+                "centre of mass C_i as F_c and M^c_Ci = M_c + (r_P − r_i) × F_c, and are projected like the active "
+                "forces: Q^r_γ = Σ_cuts ( F_c·T_γ(i) + M^c_Ci·Ω_γ(i) ) = λ_ν ∂f^ν/∂q^γ.", quantities)
+
+
+def _dalembert_cut(formed) -> Step:
+    from eombench.methods.kinematics import moved_by
+
+    it, x, robot = formed.intermediates, formed.coordinates, formed.robot
+    _, reactions = _cut_reactions(formed)
+    quantities, used = [], set()
+    for cut in reactions:
+        i = cut.body
+        tag = _unique(f"{i + 1}", used)
+        quantities.append(Quantity(f"F_c({tag})", rf"\vec F_{{c({tag})}}", _vector(cut.force)))
+        if _nonzero(cut.moment):
+            quantities.append(Quantity(f"M_c({tag})", rf"\vec M_{{c({tag})}}", _vector(cut.moment)))
+        point = _vector(cut.point)
+        for g in moved_by(robot, i):
+            dP = point.diff(x.q[g])
+            if _nonzero(dP):
+                quantities.append(Quantity(f"∂r_P({tag})/∂q_{g + 1}",
+                                           rf"\frac{{\partial \vec r_{{P({tag})}}}}{{\partial q_{{{g + 1}}}}}", dP))
+    quantities += [Quantity(f"δA^c_{g + 1}", rf"\delta A^{{c}}_{{{g + 1}}}", _multiplier_part(v, x.lam))
+                   for g, v in enumerate(it["virtual_work"])]
+    return Step("Virtual work of the cut's reaction", "(10.40)",
+                f"Where {describe_cuts(robot)}, the tree's reactions still do no virtual work, the cut's do: its "
+                "force F_c at the point P of body i (the multipliers λ_ν, world axes; the opposite force on the "
+                "other body) on δr_P = Σ_γ ∂r_P/∂q^γ δq^γ, and a couple M_c on δθ_i, give per δq^γ "
+                "δA^c_γ = Σ_cuts ( F_c·∂r_P/∂q^γ + M_c·Ω_γ(i) ) = λ_ν ∂f^ν/∂q^γ.", quantities)
+
+
+def _newton_euler_cut(formed) -> Step:
+    it, x = formed.intermediates, formed.coordinates
+    quantities, used = [], set()
+    for i, f_e, n_e in it.get("external (i, f_e, n_e)", []):
+        tag = _unique(f"{i + 1}", used)
+        quantities.append(Quantity(f"f_e({tag})", rf"\vec f_{{e({tag})}}", _vector(f_e)))
+        quantities.append(Quantity(f"n_e({tag})", rf"\vec n_{{e({tag})}}", _vector(n_e)))
+    quantities += [Quantity(f"τ^c_{g + 1}", rf"\tau^{{c}}_{{{g + 1}}}", _multiplier_part(v, x.lam))
+                   for g, v in enumerate(it["tau"])]
+    return Step("The cut's reaction as an external load", "(10.40)",
+                f"Where {describe_cuts(formed.robot)}, the cut's force F_c at P (the multipliers λ_ν, world axes; "
+                "the opposite force on the other body) and couple M_c load the tree from outside: in the axes of "
+                "body i and about its origin o_i, f_e(i) = R_iᵀ F_c and n_e(i) = R_iᵀ ( M_c + (r_P − o_i) × F_c ). "
+                "The inward recursion subtracts them, f_i = F_i − f_e(i) + …, n_i = N_i + c_i × F_i − n_e(i) + …, "
+                "so each joint force comes out short by the cut's generalized reaction: the multipliers' part of "
+                "τ_γ is τ^c_γ = −λ_ν ∂f^ν/∂q^γ.", quantities)
+
+
+def _lagrange_cut(formed) -> Step:
+    it, n = formed.intermediates, formed.robot.dof
+    f = it["f"]
+    return Step("Constraint equations and the multiplier term", "(10.40)",
+                f"Where {describe_cuts(formed.robot)}: the constraint equations f^ν(q) = 0 ({_rows_text(formed)}) "
+                "from the method's own kinematics; the Lagrangian gains λ_ν f^ν, L* = T − Π + λ_ν f^ν, and its "
+                "derivative ∂(λ_ν f^ν)/∂q^γ = λ_ν ∂f^ν/∂q^γ is the cut's generalized reaction.",
+                [Quantity(f"f^{nu + 1}", rf"f^{{{nu + 1}}}", v) for nu, v in enumerate(f)]
+                + [Quantity("λ_ν f^ν", r"\lambda_\nu f^\nu", it["lambda f"])]
+                + [Quantity(f"∂(λ_ν f^ν)/∂q_{g + 1}",
+                            rf"\frac{{\partial (\lambda_\nu f^\nu)}}{{\partial q_{{{g + 1}}}}}", v)
+                   for g, v in enumerate(it["d(lambda f)/dq"][:n])])
 
 
 # ---------------------------------------------------------------------------
@@ -149,10 +367,26 @@ def _general_laws(formed) -> list[Step]:
         Step("Generalized forces", "(10.10)", "Q_γ = Σ_i ( F_R(i)·T_γ(i) + M^a_Ci·Ω_γ(i) ).",
              [Quantity("Q", "Q", sp.Matrix(formed.generalized_forces))]),
     ]
+    if _constrained(formed):
+        steps[5].text = steps[5].text.replace("(ideal constraints)", "(ideal constraints) — the tree's; the cut's "
+                                              "reaction does not drop out, see the last step")
+        steps.append(_general_laws_cut(formed))
     return steps
 
 
 def _dalembert(formed) -> list[Step]:
+    steps = _dalembert_tree(formed)
+    if _constrained(formed):
+        last = steps[-1]
+        last.text = ("Active, reaction and inertial forces are in equilibrium (10.13); their virtual work on δr_i, "
+                     "δθ_i is δA_γ = Σ_i ( (F_R(i) + F^in(i))·T_γ(i) + M^in(i)·Ω_γ(i) ) + δA^c_γ per δq^γ (the tree's "
+                     "reactions do none, (10.10); the cut's do, (10.40)), so δA_γ + τ_γ = 0 for every γ.")
+        last.equations += ", (10.40)"
+        steps.insert(len(steps) - 1, _dalembert_cut(formed))
+    return steps
+
+
+def _dalembert_tree(formed) -> list[Step]:
     it, n = formed.intermediates, formed.robot.dof
     return [
         Step("Accelerations of the centres of mass", "", "r̈_i, the second time derivative of r_i(q).",
@@ -183,7 +417,7 @@ def _dalembert(formed) -> list[Step]:
 
 def _lagrange(formed) -> list[Step]:
     it, n = formed.intermediates, formed.robot.dof
-    return [
+    steps = [
         Step("Velocities", "", "ṙ_i of the centres of mass and ω_i of the bodies.",
              [Quantity(f"ṙ_{i + 1}", rf"\dot{{\vec r}}_{{{i + 1}}}", _vector(v)) for i, v in enumerate(it["r_dot(i)"])]
              + [Quantity(f"ω_{i + 1}", rf"\vec\omega_{{{i + 1}}}", _vector(v)) for i, v in enumerate(it["omega(i)"])]),
@@ -200,8 +434,14 @@ def _lagrange(formed) -> list[Step]:
         Step("Generalized forces of gravity", "(8.38)", "Q_γ = −∂Π/∂q^γ.",
              [Quantity(f"∂Π/∂q_{g + 1}", rf"\frac{{\partial \Pi}}{{\partial q_{{{g + 1}}}}}", v)
               for g, v in enumerate(it["dPi_dq"])]),
-        Step("Lagrange's equations of the second kind", "→ (8.7)",
-             "d/dt ∂T/∂q̇^γ − ∂T/∂q^γ + ∂Π/∂q^γ = τ_γ, which is the form (8.7) = (10.9).", []),
+    ]
+    if not _constrained(formed):
+        return steps + [Step("Lagrange's equations of the second kind", "→ (8.7)",
+                             "d/dt ∂T/∂q̇^γ − ∂T/∂q^γ + ∂Π/∂q^γ = τ_γ, which is the form (8.7) = (10.9).", [])]
+    return steps + [
+        _lagrange_cut(formed),
+        Step("Lagrange's equations of the second kind, with multipliers", "→ (10.40)",
+             "d/dt ∂T/∂q̇^γ − ∂T/∂q^γ + ∂Π/∂q^γ = τ_γ + ∂(λ_ν f^ν)/∂q^γ, which is the form (10.40).", []),
     ]
 
 
@@ -209,7 +449,7 @@ def _newton_euler(formed) -> list[Step]:
     it, n = formed.intermediates, formed.robot.dof
     body = lambda key, fmt, tex: [Quantity(fmt.format(i + 1), tex.format(i + 1), _vector(v))  # noqa: E731
                                   for i, v in enumerate(it[key])]
-    return [
+    steps = [
         Step("Outward recursion: angular velocities and accelerations", "(10.2)",
              "ω_i = Rᵀ ω_p + z q̇^i, ω̇_i = Rᵀ ω̇_p + (Rᵀ ω_p) × z q̇^i + z q̈^i, in the axes of body i.",
              body("omega(i)", "ω_{}", r"\vec\omega_{{{}}}") + body("omega_dot(i)", "ω̇_{}", r"\dot{{\vec\omega}}_{{{}}}")),
@@ -225,6 +465,15 @@ def _newton_euler(formed) -> list[Step]:
         Step("Joint drives", "(10.9)", "τ_γ = z·n_γ (revolute) or z·f_γ (prismatic): the inverse dynamics.",
              [Quantity(f"τ_{g + 1}", rf"\tau_{{{g + 1}}}", v) for g, v in enumerate(it["tau"])]),
     ]
+    if _constrained(formed):
+        steps[3].text = ("f_i = F_i − f_e(i) + Σ_k R_k f_k and n_i = N_i + c_i × F_i − n_e(i) + Σ_k ( R_k n_k + "
+                         "p_k × R_k f_k ), the external loads of the cut on the bodies it acts on (zero elsewhere).")
+        steps[3].equations += ", (10.40)"
+        steps[4].equations = "(10.9), (10.40)"
+        steps[4].text = ("τ_γ = z·n_γ (revolute) or z·f_γ (prismatic): the inverse dynamics of the tree under the "
+                         "cut's load, τ_γ(q, q̇, q̈, λ) = Σ a q̈ + ΣΣ Γ q̇ q̇ − Q_γ − λ_ν ∂f^ν/∂q^γ.")
+        steps.insert(3, _newton_euler_cut(formed))
+    return steps
 
 
 STEPS = {"general_laws": _general_laws, "dalembert": _dalembert, "lagrange": _lagrange,
@@ -237,13 +486,23 @@ def canonical_steps(formed) -> list[Step]:
 
     form = canonical_form(formed)
     n = formed.robot.dof
-    return [Step("The form (10.9)", "(10.9)",
-                 "Σ_α a_αγ q̈^α + Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β = Q_γ + τ_γ, with a = ∂E/∂q̈, Γ (symmetrized) = ½ ∂²E/∂q̇∂q̇ and "
-                 "Q = −E at q̇ = q̈ = τ = 0 of the method's equations E.",
-                 [Quantity("a", "a", sp.Matrix(n, n, lambda al, g: form.a[al][g]))]
-                 + [Quantity(f"[Γ_αβ,{g + 1}]", rf"\left[\Gamma_{{\alpha\beta,{g + 1}}}\right]",
-                             sp.Matrix(n, n, lambda al, be: form.gamma[al][be][g])) for g in range(n)]
-                 + [Quantity("Q", "Q", sp.Matrix(form.Q))])]
+    quantities = ([Quantity("a", "a", sp.Matrix(n, n, lambda al, g: form.a[al][g]))]
+                  + [Quantity(f"[Γ_αβ,{g + 1}]", rf"\left[\Gamma_{{\alpha\beta,{g + 1}}}\right]",
+                              sp.Matrix(n, n, lambda al, be: form.gamma[al][be][g])) for g in range(n)]
+                  + [Quantity("Q", "Q", sp.Matrix(form.Q))])
+    if form.J is None:
+        return [Step("The form (10.9)", "(10.9)",
+                     "Σ_α a_αγ q̈^α + Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β = Q_γ + τ_γ, with a = ∂E/∂q̈, Γ (symmetrized) = ½ ∂²E/∂q̇∂q̇ "
+                     "and Q = −E at q̇ = q̈ = τ = 0 of the method's equations E.", quantities)]
+    J = sp.Matrix(len(form.J), n, lambda nu, g: form.J[nu][g])
+    reaction = J.T * sp.Matrix(list(formed.coordinates.lam))
+    return [Step("The form (10.40)", "(10.40)",
+                 "Σ_α a_αγ q̈^α + Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β = Q_γ + τ_γ + λ_ν ∂f^ν/∂q^γ, with a = ∂E/∂q̈, Γ (symmetrized) "
+                 "= ½ ∂²E/∂q̇∂q̇, Q = −E at q̇ = q̈ = τ = λ = 0 and the constraint Jacobian J_νγ = ∂f^ν/∂q^γ = "
+                 f"−∂E_γ/∂λ_ν of the method's equations E (rows {_rows_text(formed)}; columns γ).",
+                 quantities + [Quantity("J", "J", J),
+                               Quantity("λ_ν ∂f^ν/∂q^γ", r"\lambda_\nu \frac{\partial f^\nu}{\partial q^\gamma}",
+                                        reaction)])]
 
 
 def derive(robot, method: str) -> Derivation:
@@ -257,10 +516,12 @@ def derive(robot, method: str) -> Derivation:
     steps = builder(formed) if builder else []
     steps = steps + canonical_steps(formed)
     for step in steps:
+        multiplier_step = step.equations == "(10.40)" and step is not steps[-1]
         for quantity in step.quantities:
-            quantity.value = for_display(simplified(quantity.value))
+            value = simplified(quantity.value)
+            quantity.value = for_display(factored(value) if multiplier_step else value)
     parameters = {display_name(str(k)): v for k, v in model.parameters.items()}
-    return Derivation(model.name, method, chosen.title, steps, parameters)
+    return Derivation(model.name, method, chosen.title, steps, parameters, formed)
 
 
 # ---------------------------------------------------------------------------
@@ -279,12 +540,15 @@ def mathml(value) -> str:
     return text
 
 
-_LABEL = re.compile(r"^(?P<base>[^_^\s]+)(?:\^(?P<sup>[a-z]+))?(?:_(?P<sub>\S+))?(?P<rest>.*)$")
+_LABEL = re.compile(r"^(?P<base>[^_^\s]+)(?:\^(?P<sup>[a-z0-9]+))?(?:_(?P<sub>\S+))?(?P<rest>.*)$")
 
 
 def html_label(label: str) -> str:
     """``T_1(2)`` → T<sub>1(2)</sub>, ``F^in(1)`` → F<sup>in</sup>(1) (labels of quantities, in HTML)."""
     m = _LABEL.match(label)
+    if "λ" in label or label.startswith("∂r_P"):          # the multiplier terms of (10.40): λ_ν ∂f^ν/∂q^γ, …
+        out = re.sub(r"_([0-9A-Za-zνγ]+(?:\(\d+′*\))?)", r"<sub>\1</sub>", html.escape(label))
+        return re.sub(r"\^([0-9A-Za-zνγ]+)", r"<sup>\1</sup>", out)
     if not m or " " in label or "/" in label:
         return html.escape(label)
     out = f"<i>{html.escape(m['base'])}</i>"
@@ -370,9 +634,23 @@ table { border-collapse: collapse; } th, td { border: 1px solid #ccc; padding: 0
 """
 
 
+# Latin Modern Math cut down to the pages' glyphs (reports/fonts/subset.py, GUST Font License): its MATH table
+# holds the taller variants and the pieces from which Chromium builds a bracket as tall as a matrix.
+MATH_FONT = Path(__file__).parent / "fonts" / "eombench-lm-math.woff2"
+MATH_FONT_FAMILY = "eombench LM Math"
+
+
+@functools.cache
+def math_font_style() -> str:
+    """The math font as a ``data:`` @font-face (the page stays one offline file), and MathML set in it."""
+    data = base64.b64encode(MATH_FONT.read_bytes()).decode("ascii")
+    return (f"@font-face {{ font-family: '{MATH_FONT_FAMILY}'; src: url(data:font/woff2;base64,{data}) "
+            f"format('woff2'); }}\nmath {{ font-family: '{MATH_FONT_FAMILY}', math; }}\n")
+
+
 def html_page(title: str, body: str) -> str:
     return (f"<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-            f"<style>{PAGE_STYLE}</style></head><body>{body}</body></html>")
+            f"<style>{math_font_style()}{PAGE_STYLE}</style></head><body>{body}</body></html>")
 
 
 def render(d: Derivation, fmt: str) -> str:
@@ -385,4 +663,5 @@ def render(d: Derivation, fmt: str) -> str:
     return html_page(f"{d.title} on {d.robot}", render_html_body(d))
 
 
-__all__ = ["Derivation", "FORMATS", "Quantity", "Step", "derive", "display_name", "for_display", "mathml", "render"]
+__all__ = ["Derivation", "FORMATS", "Quantity", "Step", "derive", "describe_cuts", "describe_multipliers", "display_name",
+           "for_display", "link_name", "mathml", "render"]

@@ -39,6 +39,7 @@ CELL_KEY = tuple(CELL_COLUMNS)
 NUMERIC_COLUMNS = (
     "canonical_s", "equations_s", "peak_rss_mb", "ops_before_cse", "ops_after_cse", "ops_equations_before_cse",
     "ops_equations_after_cse", "max_rel_error", "vs_pinocchio", "vs_mujoco", "vs_pybullet", "timeout_s",
+    "mobility", "qdd_vs_pinocchio", "qdd_vs_mujoco",
     "check_s", "check_timeout_s", "startup_s",
     *(f"ops_{part}{kind}_after_cse" for part in ("", "equations_") for kind in OPERATION_KINDS))
 

@@ -165,6 +165,26 @@ PEER_NOTE = ("like with like: a peer that forms τ beside eombench's fastest equ
              "τ after CSE by the same counter for every row.")
 
 
+def constrained_note(g) -> str | None:
+    """For a constrained robot (mobility below its coordinates): what (10.40) adds to the check, and the
+    largest differences of the cells' constrained accelerations from Pinocchio and MuJoCo."""
+    from eombench.benchmarks.verify import MUJOCO_CONSTRAINED_TOL
+
+    if "mobility" not in g or not g.mobility.notna().any():
+        return None
+    dof, mobility = int(g.dof.dropna().iloc[0]), int(g.mobility.dropna().iloc[0])
+    worst = {e: g[f"qdd_vs_{e}"].max() for e in ("pinocchio", "mujoco")
+             if f"qdd_vs_{e}" in g and g[f"qdd_vs_{e}"].notna().any()}
+    seen = "; ".join(f"{e} {v:.1e}" for e, v in worst.items()) or "none recorded"
+    return (f"A constrained mechanism (10.40): {dof} coordinates of its tree, mobility {mobility}. Each cell forms "
+            "(10.40) with the multipliers of the cuts; its check adds the multiplier terms (−∂f/∂q, exactly the "
+            "harness's own constraint Jacobian) and the accelerations of the KKT system at consistent states, "
+            "against Pinocchio's constraint dynamics (part of the verdict) and beside MuJoCo's equality "
+            "constraints, which are soft: with the stiffest settings MuJoCo accepts they differ from the hard "
+            f"constraint by up to its stated tolerance {MUJOCO_CONSTRAINED_TOL:g} (its regularizer, 1e-4 of the "
+            f"constraint-space inertia's diagonal). Largest differences of the accelerations seen here: {seen}.")
+
+
 def _peer_table(g) -> list[dict]:
     """The peers of one robot beside eombench's fastest row for the same terms."""
     from eombench.benchmarks.bench import peer_comparison, summary
@@ -268,7 +288,7 @@ def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
                    Figure(f"{safe}_equivalence", f"{robot}: equivalence matrix",
                           plots.equivalence_matrix(frame, robot, tol))]
         report.robots.append({"name": robot, "dof": dof, "table": _robot_table(g), "peers": _peer_table(g),
-                              "figures": figures})
+                              "figures": figures, "constrained": constrained_note(g)})
     on_chains = now[now.robot.str.startswith("chain:")]
     chains = plots._target(on_chains, "canonical")
     if chains.dof.nunique() >= 3:
@@ -377,6 +397,8 @@ def to_html(report: Report) -> str:
     for robot in report.robots:
         parts.append(f"<h2 id='{html.escape(robot['name'])}'>{html.escape(robot['name'])} "
                      f"({robot['dof']} DoF)</h2>")
+        if robot.get("constrained"):
+            parts.append(f"<p class='note'>{html.escape(robot['constrained'])}</p>")
         parts.append(_html_table(robot["table"], SUMMARY_COLUMNS, NUMERIC))
         if robot.get("peers"):
             parts.append("<h3>The peers beside eombench</h3>"
@@ -427,7 +449,9 @@ def to_markdown(report: Report) -> str:
     if report.failures:
         parts.append("## Failures\n\n" + "".join(f"- {f}\n" for f in report.failures))
     for robot in report.robots:
-        parts.append(f"## {robot['name']} ({robot['dof']} DoF)\n\n" + _md_table(robot["table"], SUMMARY_COLUMNS))
+        parts.append(f"## {robot['name']} ({robot['dof']} DoF)\n\n"
+                     + (f"{robot['constrained']}\n\n" if robot.get("constrained") else "")
+                     + _md_table(robot["table"], SUMMARY_COLUMNS))
         if robot.get("peers"):
             parts.append(f"### The peers beside eombench\n\n{PEER_NOTE}\n\n" + _md_table(robot["peers"]))
         parts += [f"![{f.title}](figures/{f.name}.png)\n" for f in robot["figures"]]

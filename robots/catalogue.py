@@ -5,8 +5,9 @@ A *spec* is one of
 * a catalogue name (:func:`list_robots` lists them with their size and source);
 * ``chain:N`` or ``chain:N:SEED``, a seeded random spatial chain of ``N`` joints
   (:func:`~eombench.robots.chains.random_chain`, seed 0 by default);
-* a path to a ``.urdf`` file, or to a ``.yaml``, ``.yml`` or ``.toml``
-  Denavit–Hartenberg table (:func:`~eombench.robots.dh.load_dh_file`).
+* a path to a ``.urdf`` file, an MJCF ``.xml`` file (:func:`~eombench.robots.mjcf.load_mjcf`),
+  or a ``.yaml``, ``.yml`` or ``.toml`` Denavit–Hartenberg table
+  (:func:`~eombench.robots.dh.load_dh_file`).
 
 Robots are immutable, so each is built once per process and then shared.
 """
@@ -24,7 +25,7 @@ from .chains import MAX_CHAIN_DOF, random_chain
 from .model import ModelError, Robot, validate
 
 DATA = Path(__file__).resolve().parent / "data"
-ROBOT_FILE_SUFFIXES = (".urdf", ".yaml", ".yml", ".toml")
+ROBOT_FILE_SUFFIXES = (".urdf", ".xml", ".yaml", ".yml", ".toml")
 CHAIN_PREFIX = "chain:"
 
 
@@ -69,6 +70,15 @@ def _urdf(path: Callable[[], Path], *, name: str, fixed: tuple[str, ...] = ()) -
     return build
 
 
+def _mjcf(path: Callable[[], Path], *, name: str) -> Callable[[], Robot]:
+    def build() -> Robot:
+        from .mjcf import load_mjcf
+
+        return load_mjcf(path(), name=name)
+
+    return build
+
+
 def _with_dh_table(build: Callable[[], Robot], filename: str) -> Callable[[], Robot]:
     """``build``'s robot carrying the DH table of ``filename`` as its equivalent DH description
     (:attr:`~eombench.robots.model.DHTable.same_frames` false), for the tools that read only DH."""
@@ -108,10 +118,13 @@ class CatalogueEntry:
     source: str
     build: Callable[[], Robot]
     parametric: bool = False
+    mobility: int | None = None
+    """Degrees of freedom of a constrained mechanism (``dof`` counts its tree's coordinates); ``None``: an
+    open tree, mobility = dof."""
 
     def describe(self) -> dict:
         return {"name": self.name, "dof": self.dof, "joint_types": self.joint_types, "source": self.source,
-                "parametric": self.parametric}
+                "parametric": self.parametric, "mobility": self.dof if self.mobility is None else self.mobility}
 
 
 CATALOGUE: tuple[CatalogueEntry, ...] = (
@@ -152,6 +165,32 @@ CATALOGUE: tuple[CatalogueEntry, ...] = (
         "iiwa", 7, "RRRRRRR",
         "pybullet_data: kuka_iiwa/model.urdf (KUKA LBR iiwa)",
         _urdf(lambda: pybullet_data_file("kuka_iiwa/model.urdf"), name="iiwa")),
+    CatalogueEntry(
+        "fourbar", 3, "RRR",
+        "planar crank-rocker four-bar linkage, a closed chain (loop cut at the coupler-rocker joint, mobility 1), "
+        "parametric in l0 l1 l2 l3 m1-m3 lc1-lc3 I1-I3 g (Uicker, Pennock & Shigley 2011); robots/data/fourbar.yaml",
+        _dh_file("fourbar.yaml", name="fourbar"), parametric=True, mobility=1),
+    CatalogueEntry(
+        "slider_crank", 3, "RRP",
+        "planar in-line slider-crank, a closed chain (loop cut at the rod-slider pin, mobility 1), parametric in "
+        "l1 l2 m1-m3 lc1 lc2 I1-I3 g (Haug 1989); robots/data/slider_crank.yaml",
+        _dh_file("slider_crank.yaml", name="slider_crank"), parametric=True, mobility=1),
+    CatalogueEntry(
+        "five_bar", 4, "RRRR",
+        "planar five-bar parallel robot, a closed chain (loop cut where the distal links meet, mobility 2), "
+        "parametric in d l1-l4 m1-m4 lc1-lc4 I1-I4 g (Merlet 2006); robots/data/five_bar.yaml",
+        _dh_file("five_bar.yaml", name="five_bar"), parametric=True, mobility=2),
+    CatalogueEntry(
+        "delta", 12, "RRRRRRRRRPPP",
+        "Delta parallel robot (Clavel 1988), a spatial closed chain: three legs of upper arm, universal joint and "
+        "single rod, ball-jointed (<connect>) to a platform that translates on x, y, z slides (9 loop rows, "
+        "mobility 3); robots/data/delta.xml",
+        _mjcf(lambda: DATA / "delta.xml", name="delta"), mobility=3),
+    CatalogueEntry(
+        "panda_fingers", 9, "RRRRRRRPP",
+        "example-robot-data: panda_description/urdf/panda.urdf with its fingers, panda_finger_joint2 coupled to "
+        "panda_finger_joint1 by its <mimic> (a joint coupling, mobility 8)",
+        _urdf(lambda: example_robot_data("panda_description/urdf/panda.urdf"), name="panda_fingers"), mobility=8),
 )
 _BY_NAME = {entry.name: entry for entry in CATALOGUE}
 
@@ -211,8 +250,8 @@ def get_robot(spec: str) -> Robot:
         if not path.is_file():
             raise ModelError("no such robot file", source=spec)
         if path.suffix.lower() not in ROBOT_FILE_SUFFIXES:
-            raise ModelError(f"unsupported robot file type '{path.suffix}'; give a .urdf, .yaml, .yml or .toml file",
-                             source=spec)
+            raise ModelError(f"unsupported robot file type '{path.suffix}'; give a .urdf, .xml (MJCF), .yaml, .yml "
+                             "or .toml file", source=spec)
         resolved = path.resolve()
         stat = resolved.stat()
         return _file_robot(str(resolved), stat.st_mtime_ns, stat.st_size)
@@ -221,7 +260,7 @@ def get_robot(spec: str) -> Robot:
 
 def _unknown_message(spec) -> str:
     return (f"unknown robot {spec!r}; known: {', '.join(robot_names())}, chain:N, chain:N:SEED; "
-            "or give a path to a .urdf, .yaml or .toml file")
+            "or give a path to a .urdf, .yaml or .toml file, or to an MJCF .xml file")
 
 
 def _parse_chain(spec: str) -> tuple[int, int]:
@@ -253,6 +292,10 @@ def _file_robot(path: str, mtime_ns: int, size: int) -> Robot:
         from .urdf import load_urdf
 
         return validate(load_urdf(path))
+    if path.lower().endswith(".xml"):
+        from .mjcf import load_mjcf
+
+        return validate(load_mjcf(path))
     from .dh import load_dh_file
 
     return load_dh_file(path)

@@ -32,6 +32,44 @@ commutes with ``R_z(theta) T_z(d)``, so
   R_z(theta_i) T_z(d_i)`` as the origin of joint ``i``; the link frame is DH
   frame ``i`` itself.
 
+Trees and closed chains.  Two optional columns place a row elsewhere than
+after the previous one:
+
+* ``parent``: the ``name`` of an earlier row (default: the previous row; the
+  first row's default, and the word ``base``, is the fixed base).  The row's
+  joint then starts from that row's *DH link frame* — standard: DH frame
+  ``parent``, at the distal end of that link (where the next row of a chain
+  would start); modified: DH frame ``parent``, on the parent row's own joint
+  axis (= the model's link frame of that row).  A row whose parent is not the previous row
+  starts a branch.
+* ``origin``: ``{xyz: [x, y, z], rpy: [r, p, y]}`` (either may be left out), a
+  fixed placement applied in the parent's DH frame (the base frame for
+  ``base``) before the row's DH transform: ``A_i = T(xyz) R_rpy A_i^DH``, with
+  URDF's ``R_rpy = R_z(y) R_y(p) R_x(r)``.
+
+The optional top-level ``constraints`` list closes loops and couples joints
+(:mod:`eombench.robots.constraints`); bodies are named by the ``name`` of the
+row whose link carries them, or ``base`` (the fixed base: the world frame):
+
+* ``{name, type: loop, body1, point1, body2, point2}``: point ``point1`` of
+  ``body1`` coincides with ``point2`` of ``body2`` (a cut revolute or ball
+  joint);
+* ``{name, type: weld, body1, point1, rpy1, body2, point2, rpy2}``: the frames
+  ``(point_k, rpy_k)`` of the two bodies coincide;
+* ``{name, type: coupling, joint, leader, multiplier, offset}`` (defaults 1
+  and 0: ``q_joint = offset + multiplier q_leader``) or ``{..., polynomial:
+  [c0, c1, c2, ...]}`` (``q_joint = c0 + c1 q_leader + c2 q_leader² + ...``).
+
+``name`` is optional (default ``constraint<k>``, k counted from 1).
+
+Points (default ``[0, 0, 0]``, the frame's origin) and ``rpy`` (default
+``[0, 0, 0]``) are in the DH link frame of the named row *in the table's
+convention*, like ``com``, and are carried over to the model's link frame as
+``com`` is.  The constraints' independent rows are found exactly and the
+mechanism is assembled (:func:`~eombench.robots.constraints.prepare`); a
+loop that cannot close is refused.  ``Robot.dh`` is kept only for a serial
+chain without ``origin``; a tree gets ``dh = None``.
+
 Values may be numbers, sympy expressions or strings that sympy parses
 (``"pi/2"``, ``"l1 - lc1"``).  Exact input stays exact (``cos(pi/2)`` is ``0``,
 not ``6e-17``), floats stay floats, and symbols declared in ``parameters`` make
@@ -61,12 +99,22 @@ from typing import Any, Iterable, Mapping, Sequence
 import sympy as sp
 
 from .model import (IDENTITY3, PRISMATIC, REVOLUTE, STANDARD_GRAVITY, ZERO3, DHRow, DHTable, Joint, Link, Mat3,
-                    ModelError, Robot, Scalar, Vec3, _add, _matmul, _matvec, _transpose, check_inertial, validate)
+                    ModelError, Robot, Scalar, Vec3, _add, _matmul, _matvec, _transpose, check_inertial,
+                    rotation_rpy, validate)
 
 CONVENTIONS = ("standard", "modified")
 REQUIRED_COLUMNS = ("type", "a", "alpha", "d", "theta", "mass", "com", "inertia")
-OPTIONAL_COLUMNS = ("name", "lower", "upper")
-FILE_KEYS = ("name", "convention", "gravity", "parameters", "joints", "reference", "notes")
+OPTIONAL_COLUMNS = ("name", "lower", "upper", "parent", "origin")
+FILE_KEYS = ("name", "convention", "gravity", "parameters", "joints", "constraints", "reference", "notes")
+BASE = "base"
+"""The name of the fixed base in ``parent``, ``body1`` and ``body2``."""
+ORIGIN_KEYS = ("xyz", "rpy")
+CONSTRAINT_KEYS = {
+    "loop": ("name", "type", "body1", "point1", "body2", "point2"),
+    "weld": ("name", "type", "body1", "point1", "rpy1", "body2", "point2", "rpy2"),
+    "coupling": ("name", "type", "joint", "leader", "multiplier", "offset", "polynomial"),
+}
+"""The keys of a ``constraints`` entry, by ``type``."""
 JOINT_TYPE_NAMES = {"revolute": REVOLUTE, "r": REVOLUTE, "prismatic": PRISMATIC, "p": PRISMATIC}
 
 # Names an expression may use besides the declared parameters.
@@ -90,6 +138,10 @@ class _Row:
     inertia: Mat3
     lower: float | None
     upper: float | None
+    parent: str | None = None
+    """The ``parent`` column as written (``None``: the previous row)."""
+    origin: tuple[Mat3, Vec3] | None = None
+    """The ``origin`` column: rotation and translation in the parent's DH frame."""
 
 
 class _Reader:
@@ -195,6 +247,19 @@ class _Reader:
             raise self.error(f"{where} '{x}' must be a number (limits cannot depend on parameters)",
                              element) from None
 
+    def placement(self, value: Any, where: str, element: str | None) -> tuple[Mat3, Vec3]:
+        """``{xyz: [x, y, z], rpy: [r, p, y]}`` (either may be left out) as rotation and translation."""
+        if not isinstance(value, Mapping):
+            raise self.error(f"{where} must be a table {{xyz: [x, y, z], rpy: [roll, pitch, yaw]}}, not {value!r}",
+                             element)
+        unknown = [str(k) for k in value if k not in ORIGIN_KEYS]
+        if unknown:
+            raise self.error(f"unknown key(s) {', '.join(repr(k) for k in unknown)} in {where}; keys are "
+                             f"{', '.join(ORIGIN_KEYS)}", element)
+        xyz = self.vector(value.get("xyz", [0, 0, 0]), f"{where}.xyz", element)
+        rpy = self.vector(value.get("rpy", [0, 0, 0]), f"{where}.rpy", element)
+        return rotation_rpy(*rpy), xyz
+
     # -- rows ----------------------------------------------------------------
     def row(self, index: int, raw: Any) -> _Row:
         label = f"row {index}"
@@ -205,6 +270,9 @@ class _Reader:
             if not isinstance(name, str) or not name.strip():
                 raise self.error(f"name {name!r} is not a non-empty string", label)
             label = f"row {index} (joint '{name}')"
+            if name == BASE:
+                raise self.error(f"name '{BASE}' is reserved for the fixed base; give the joint another name",
+                                 label)
         unknown = [str(k) for k in raw if k not in REQUIRED_COLUMNS and k not in OPTIONAL_COLUMNS]
         if unknown:
             raise self.error(f"unknown column(s) {', '.join(repr(k) for k in unknown)}; columns are "
@@ -220,12 +288,17 @@ class _Reader:
         upper = self.limit(raw.get("upper"), "upper", label)
         if lower is not None and upper is not None and not lower <= upper:
             raise self.error(f"lower limit {lower:g} is above upper limit {upper:g}", label)
+        parent = raw.get("parent")
+        if parent is not None and (not isinstance(parent, str) or not parent.strip()):
+            raise self.error(f"parent {parent!r} is not a joint name (or '{BASE}')", label)
+        origin = self.placement(raw["origin"], "origin", label) if raw.get("origin") is not None else None
         row = _Row(
             label=label, name=name or f"joint{index}", type=joint_type,
             a=self.scalar(raw["a"], "a", label), alpha=self.scalar(raw["alpha"], "alpha", label),
             d=self.scalar(raw["d"], "d", label), theta=self.scalar(raw["theta"], "theta", label),
             mass=self.scalar(raw["mass"], "mass", label), com=self.vector(raw["com"], "com", label),
-            inertia=self.inertia(raw["inertia"], "inertia", label), lower=lower, upper=upper)
+            inertia=self.inertia(raw["inertia"], "inertia", label), lower=lower, upper=upper,
+            parent=parent.strip() if parent is not None else None, origin=origin)
         # Mass and inertia are checked as given (a rotation changes neither the
         # principal moments nor the sign of the mass), so the error names the row.
         check_inertial(Link(row.name, row.mass, row.com, row.inertia), source=self.source, element=label)
@@ -322,8 +395,8 @@ def _symbol_table(parameters: Mapping | None, reader_source: str) -> tuple[dict[
 
 def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", name: str,
             gravity: Sequence[Any] = STANDARD_GRAVITY, parameters: Mapping | None = None,
-            source: str = "") -> Robot:
-    """Build a serial robot from a Denavit–Hartenberg table.
+            constraints: Sequence[Mapping[str, Any]] | None = None, source: str = "") -> Robot:
+    """Build a robot (a serial chain, a tree, or a closed chain) from a Denavit–Hartenberg table.
 
     Parameters
     ----------
@@ -334,7 +407,7 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
         prismatic joint ``d`` is), ``mass``, ``com`` (3 numbers) and ``inertia``
         (``Ixx Iyy Izz Ixy Ixz Iyz`` or a 3x3 matrix, about the centre of mass),
         both in DH link frame ``i`` of ``convention``; optional ``name``,
-        ``lower``, ``upper``.
+        ``lower``, ``upper``, ``parent`` and ``origin`` (see the module docstring).
     convention : {'standard', 'modified'}
         ``A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha)`` or
         ``A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)``.
@@ -345,6 +418,8 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
     parameters : mapping, optional
         Symbol name (or sympy symbol) -> default value, for a parametric robot;
         strings in the table may use these names.
+    constraints : sequence of mappings, optional
+        Loop closures, welds and joint couplings (see the module docstring).
     source : str
         Where the table comes from (file or citation); used in error messages.
 
@@ -352,12 +427,15 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
     -------
     Robot
         Validated; link frame ``i`` is the frame right after joint ``i``'s motion.  The table itself,
-        as given, is kept in ``Robot.dh`` (:class:`~eombench.robots.model.DHTable`).
+        as given, is kept in ``Robot.dh`` (:class:`~eombench.robots.model.DHTable`) for a serial chain
+        without ``origin`` (else ``None``).  With constraints: their independent rows kept and an
+        assembled configuration in ``Robot.assembly``
+        (:func:`~eombench.robots.constraints.prepare`).
 
     Raises
     ------
     ModelError
-        Naming the source, the row and what is wrong.
+        Naming the source, the row (or constraint) and what is wrong; also for a loop that cannot close.
 
     Examples
     --------
@@ -381,34 +459,146 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
         raise ModelError("empty table: the robot needs at least one joint row", source=where, element="joints")
     table = [reader.row(i, raw) for i, raw in enumerate(rows, start=1)]
     gravity_vector = reader.vector(gravity, "gravity", "gravity")
-
-    links = [Link("base")]
-    joints = []
-    placement: tuple[Mat3, Vec3] = (IDENTITY3, ZERO3)  # origin of the next joint (standard convention)
-    for k, row in enumerate(table):
-        if convention == "standard":
-            origin = placement
-            R_f, p_f = standard_fixed_part(row.a, row.alpha, row.d, row.theta)
-            com = _add(_matvec(R_f, row.com), p_f)
-            inertia = _matmul(R_f, _matmul(row.inertia, _transpose(R_f)))
-            placement = (R_f, p_f)
-        else:
-            origin = modified_fixed_part(row.a, row.alpha, row.d, row.theta)
-            com, inertia = row.com, row.inertia
-        links.append(Link(f"link{k + 1}", _tidy(row.mass), _tidy_vec(com), _tidy_mat(inertia)))
-        joints.append(Joint(row.name, row.type, parent=k, child=k + 1, axis=(0, 0, 1),
-                            origin_rotation=_tidy_mat(origin[0]), origin_xyz=_tidy_vec(origin[1]),
-                            lower=row.lower, upper=row.upper))
-    duplicates = sorted({j.name for j in joints if sum(other.name == j.name for other in joints) > 1})
+    duplicates = sorted({row.name for row in table if sum(other.name == row.name for other in table) > 1})
     if duplicates:
         raise ModelError(f"joint name(s) {', '.join(repr(n) for n in duplicates)} used more than once",
                          source=where, element="joints")
+
+    # dh_frames[k]: placement of DH link frame k in the model's link frame k (k = 0: the base, the world).
+    links, joints = [Link("base")], []
+    dh_frames: list[tuple[Mat3, Vec3]] = [(IDENTITY3, ZERO3)]
+    index_of = {BASE: 0}                # joint name -> link index (= row number), base -> 0
+    serial = True
+    for k, row in enumerate(table, start=1):
+        parent = k - 1 if row.parent is None else index_of.get(row.parent)
+        if parent is None:
+            earlier = ", ".join([BASE, *(r.name for r in table[:k - 1])])
+            later = " (a later row: a parent must come before its children)" if row.parent in \
+                {r.name for r in table} else ""
+            raise reader.error(f"parent '{row.parent}' is not an earlier row's joint{later}; use one of {earlier}",
+                               row.label)
+        serial = serial and parent == k - 1 and row.origin is None
+        origin = dh_frames[parent]                      # the parent's DH frame, in the parent's link frame
+        if row.origin is not None:
+            origin = _compose(origin, row.origin)
+        if convention == "standard":
+            dh_frame = standard_fixed_part(row.a, row.alpha, row.d, row.theta)
+        else:
+            origin = _compose(origin, modified_fixed_part(row.a, row.alpha, row.d, row.theta))
+            dh_frame = (IDENTITY3, ZERO3)
+        dh_frames.append(dh_frame)
+        index_of[row.name] = k
+        com, inertia = _dh_point(dh_frame, row.com), _dh_rotation(dh_frame, row.inertia)
+        links.append(Link(f"link{k}", _tidy(row.mass), _tidy_vec(com), _tidy_mat(inertia)))
+        joints.append(Joint(row.name, row.type, parent=parent, child=k, axis=(0, 0, 1),
+                            origin_rotation=_tidy_mat(origin[0]), origin_xyz=_tidy_vec(origin[1]),
+                            lower=row.lower, upper=row.upper))
     dh = DHTable(convention, tuple(DHRow(row.type, _tidy(row.a), _tidy(row.alpha), _tidy(row.d), _tidy(row.theta),
                                          _tidy(row.mass), _tidy_vec(row.com), _tidy_mat(row.inertia))
-                                   for row in table))
+                                   for row in table)) if serial else None
+    cuts = _constraints(constraints, reader, index_of, dh_frames)
     robot = Robot(name, tuple(links), tuple(joints), gravity=_tidy_vec(gravity_vector), parameters=defaults,
-                  source=source, dh=dh)
-    return validate(robot)
+                  source=source, dh=dh, constraints=cuts)
+    robot = validate(robot)
+    if not cuts:
+        return robot
+    from .constraints import prepare
+
+    return prepare(robot)
+
+
+def _compose(first: tuple[Mat3, Vec3], second: tuple[Mat3, Vec3]) -> tuple[Mat3, Vec3]:
+    """The placement ``first · second`` (``second`` given in the frame ``first`` places)."""
+    (R1, p1), (R2, p2) = first, second
+    return _matmul(R1, R2), _add(p1, _matvec(R1, p2))
+
+
+def _dh_point(dh_frame: tuple[Mat3, Vec3], point: Vec3) -> Vec3:
+    """A point of DH link frame ``i`` in the model's link frame ``i`` (``c = R_f c_DH + p_f``)."""
+    R_f, p_f = dh_frame
+    return _add(_matvec(R_f, point), p_f)
+
+
+def _dh_rotation(dh_frame: tuple[Mat3, Vec3], tensor: Mat3) -> Mat3:
+    """An inertia tensor of DH link frame ``i`` in the model's link frame ``i`` (``R_f J R_fᵀ``)."""
+    R_f = dh_frame[0]
+    return _matmul(R_f, _matmul(tensor, _transpose(R_f)))
+
+
+def _constraints(entries: Any, reader: _Reader, index_of: Mapping[str, int],
+                 dh_frames: Sequence[tuple[Mat3, Vec3]]) -> tuple:
+    """The ``constraints`` list as :mod:`eombench.robots.constraints` objects (points in the model's frames)."""
+    from .constraints import JointCoupling, LoopClosure, Weld
+
+    if entries is None:
+        return ()
+    if isinstance(entries, (str, bytes, Mapping)) or not isinstance(entries, Sequence):
+        raise reader.error(f"constraints must be a list of entries (type loop, weld or coupling), not "
+                           f"{type(entries).__name__}", "constraints")
+    joints = [name for name in index_of if name != BASE]
+    out, seen = [], set()
+    for k, raw in enumerate(entries, start=1):
+        label = f"constraint {k}"
+        if not isinstance(raw, Mapping):
+            raise reader.error(f"is {raw!r}, not a table with a type (loop, weld or coupling)", label)
+        name = raw.get("name", f"constraint{k}")
+        if not isinstance(name, str) or not name.strip():
+            raise reader.error(f"name {name!r} is not a non-empty string", label)
+        if "name" in raw:
+            label = f"constraint {k} ('{name}')"
+        if name in seen:
+            raise reader.error("two constraints have this name; give each its own", label)
+        seen.add(name)
+        kind = raw.get("type")
+        if kind not in CONSTRAINT_KEYS:
+            raise reader.error(f"type {kind!r} is not a constraint type; use {', '.join(CONSTRAINT_KEYS)}", label)
+        unknown = [str(key) for key in raw if key not in CONSTRAINT_KEYS[kind]]
+        if unknown:
+            raise reader.error(f"unknown key(s) {', '.join(repr(key) for key in unknown)} for a {kind} "
+                               f"constraint; keys are {', '.join(CONSTRAINT_KEYS[kind])}", label)
+
+        def named(role: str, *, base: bool) -> int:
+            value = raw.get(role)
+            if value is None:
+                raise reader.error(f"missing '{role}': the name of a row's joint{' or ' + BASE if base else ''}",
+                                   label)
+            choices = ", ".join(([BASE] if base else []) + joints)
+            if not isinstance(value, str) or value not in index_of or (value == BASE and not base):
+                raise reader.error(f"{role} {value!r} is not {'a body' if base else 'a joint'} of the table; use "
+                                   f"one of {choices}", label)
+            return index_of[value]
+
+        if kind == "coupling":
+            joint, leader = named("joint", base=False) - 1, named("leader", base=False) - 1
+            if joint == leader:
+                raise reader.error(f"joint '{raw['joint']}' is coupled to itself; name another leader", label)
+            if "polynomial" in raw:
+                if "multiplier" in raw or "offset" in raw:
+                    raise reader.error("give either polynomial or multiplier and offset, not both", label)
+                poly = raw["polynomial"]
+                if isinstance(poly, (str, bytes)) or not isinstance(poly, Sequence) or not poly:
+                    raise reader.error(f"polynomial must be a list [c0, c1, ...] of at least one number, not "
+                                       f"{poly!r}", label)
+                coefficients = tuple(reader.scalar(c, f"polynomial[{i}]", label) for i, c in enumerate(poly))
+            else:
+                coefficients = (reader.scalar(raw.get("offset", 0), "offset", label),
+                                reader.scalar(raw.get("multiplier", 1), "multiplier", label))
+            out.append(JointCoupling(name, joint, leader, _tidy_vec(coefficients)))
+            continue
+        body1, body2 = named("body1", base=True), named("body2", base=True)
+        if body1 == body2:
+            raise reader.error(f"body1 and body2 are both '{raw['body1']}': a constraint within one rigid body "
+                               "constrains nothing", label)
+        point1, point2 = (_tidy_vec(_dh_point(dh_frames[b], reader.vector(raw.get(role, [0, 0, 0]), role, label)))
+                          for b, role in ((body1, "point1"), (body2, "point2")))
+        if kind == "loop":
+            out.append(LoopClosure(name, body1, point1, body2, point2))
+            continue
+        rotation1, rotation2 = (_tidy_mat(_matmul(dh_frames[b][0],
+                                                  rotation_rpy(*reader.vector(raw.get(role, [0, 0, 0]), role, label))))
+                                for b, role in ((body1, "rpy1"), (body2, "rpy2")))
+        out.append(Weld(name, body1, point1, rotation1, body2, point2, rotation2))
+    return tuple(out)
 
 
 def load_dh_file(path: str | Path, *, name: str | None = None) -> Robot:
@@ -416,8 +606,9 @@ def load_dh_file(path: str | Path, *, name: str | None = None) -> Robot:
 
     Top-level keys: ``name``, ``convention`` (``standard`` or ``modified``),
     optional ``gravity`` (3 values), optional ``parameters`` (name: default),
-    ``joints`` (the rows of :func:`from_dh`), and free-text ``reference`` and
-    ``notes``.  ``name`` overrides the file's name.
+    ``joints`` (the rows of :func:`from_dh`), optional ``constraints`` (loops,
+    welds, couplings; see the module docstring), and free-text ``reference``
+    and ``notes``.  ``name`` overrides the file's name.
 
     Raises
     ------
@@ -454,7 +645,7 @@ def load_dh_file(path: str | Path, *, name: str | None = None) -> Robot:
         raise ModelError(f"name {robot_name!r} is not a string", source=source, element="name")
     return from_dh(data["joints"], convention=data["convention"], name=robot_name,
                    gravity=data.get("gravity", STANDARD_GRAVITY), parameters=data.get("parameters"),
-                   source=source)
+                   constraints=data.get("constraints"), source=source)
 
 
 def _parse_yaml(text: str, source: str) -> Any:

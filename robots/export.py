@@ -4,6 +4,13 @@ Both writers emit exactly the model the methods see: no meshes, no collision
 geometry, fixed joints already merged, inertias in the link frame, and every
 number in full double precision (``repr`` of the float), so that Pinocchio,
 MuJoCo and PyBullet start from the same bits.
+
+Constraints (:attr:`Robot.constraints`).  MJCF has them all: :func:`to_mjcf`
+writes each as an ``<equality>`` on sites placed at the constraint points
+(``load_mjcf(to_mjcf(robot))`` gives the robot back).  URDF has none but
+``<mimic>``, and even that is read by few engines, so :func:`to_urdf` writes the
+spanning tree only; an engine that reads the URDF gets the constraints
+separately, from :attr:`Robot.constraints`.
 """
 
 from __future__ import annotations
@@ -39,7 +46,10 @@ def _limits(joint) -> tuple[float, float]:
 
 def to_urdf(robot: Robot) -> str:
     """URDF text of ``robot`` without meshes (revolute joints stay ``revolute``,
-    never ``continuous``, since Pinocchio gives continuous joints two coordinates)."""
+    never ``continuous``, since Pinocchio gives continuous joints two coordinates).
+
+    The kinematic tree only: the constraints (couplings, loop closures, welds) are
+    not written, not even a coupling as ``<mimic>`` (see the module docstring)."""
     _require_numeric(robot)
     root = ET.Element("robot", name=robot.name.replace(":", "_"))
     for link in robot.links:
@@ -63,10 +73,36 @@ def to_urdf(robot: Robot) -> str:
     return ET.tostring(root, encoding="unicode", xml_declaration=False)
 
 
-def to_mjcf(robot: Robot) -> str:
+MJCF_MAX_COEFFICIENTS = 5
+"""MuJoCo's ``<joint polycoef>`` holds five coefficients: couplings up to degree 4."""
+
+
+def to_mjcf(robot: Robot, *, solref=None, solimp=None) -> str:
     """MJCF text of ``robot``: one nested ``<body>`` per moving link, explicit
-    ``<inertial>`` (``fullinertia``), no geoms, no armature, damping or limits."""
+    ``<inertial>`` (``fullinertia``), no geoms, no armature, damping or limits.
+
+    Constraints become ``<equality>`` elements (each whole: a ``<connect>`` has its
+    three rows, whichever :func:`~eombench.robots.constraints.prepare` kept):
+
+    * :class:`~eombench.robots.constraints.LoopClosure` — ``<connect site1 site2>``
+      on two sites at the points;
+    * :class:`~eombench.robots.constraints.Weld` — ``<weld site1 site2>`` on two
+      sites carrying the weld frames (``quat``);
+    * :class:`~eombench.robots.constraints.JointCoupling` — ``<joint joint1 joint2
+      polycoef>``; the joints have ``ref = 0`` (``qpos0 = 0``), so MuJoCo's relative
+      polynomial is the coupling's own; at most five coefficients.
+
+    A point on the base (link 0) is a site in ``<worldbody>``.  ``solref`` (2 numbers)
+    and ``solimp`` (3 to 5 numbers), when given, are written on every equality, so
+    that an engine can make the constraints as stiff as it needs; otherwise
+    MuJoCo's defaults apply.
+    """
     _require_numeric(robot)
+    for label, values, low, high in (("solref", solref, 2, 2), ("solimp", solimp, 3, 5)):
+        if values is not None and not low <= len(tuple(values)) <= high:
+            needs = f"{low}" if low == high else f"{low} to {high}"
+            raise ModelError(f"{label} needs {needs} numbers, got {len(tuple(values))}", source=robot.name,
+                             element=f"{label}=")
     mj = ET.Element("mujoco", model=robot.name.replace(":", "_"))
     ET.SubElement(mj, "compiler", angle="radian", inertiafromgeom="false", autolimits="false")
     ET.SubElement(mj, "option", gravity=_vec(robot.gravity), integrator="RK4")
@@ -85,5 +121,51 @@ def to_mjcf(robot: Robot) -> str:
         ET.SubElement(body, "joint", name=joint.name, type=kind, axis=_vec(joint.axis), pos="0 0 0",
                       damping="0", armature="0", frictionloss="0", limited="false")
         bodies[joint.child] = body
+    if robot.constraints:
+        _write_equalities(robot, mj, bodies, solref, solimp)
     ET.indent(mj)
     return ET.tostring(mj, encoding="unicode")
+
+
+def _write_equalities(robot: Robot, mj: ET.Element, bodies: dict, solref, solimp) -> None:
+    from .constraints import JointCoupling, LoopClosure, Weld
+
+    equality = ET.SubElement(mj, "equality")
+    solver = {}
+    if solref is not None:
+        solver["solref"] = _vec(solref)
+    if solimp is not None:
+        solver["solimp"] = _vec(solimp)
+
+    def site(name: str, link: int, point, rotation=None) -> str:
+        attributes = {"name": name, "pos": _vec(point)}
+        if rotation is not None:
+            attributes["quat"] = _vec(quaternion_from_rotation(rotation))
+        # sites go first in their body, before its child bodies (MJCF allows any order; this reads better)
+        body = bodies[link]
+        element = ET.Element("site", attributes)
+        position = next((k for k, child in enumerate(body) if child.tag == "body"), len(body))
+        body.insert(position, element)
+        return name
+
+    for c in robot.constraints:
+        el = f"constraint '{c.name}'"
+        if isinstance(c, JointCoupling):
+            if len(c.coefficients) > MJCF_MAX_COEFFICIENTS:
+                raise ModelError(f"a coupling of degree {len(c.coefficients) - 1} has no MJCF form: MuJoCo's "
+                                 f"polycoef takes at most {MJCF_MAX_COEFFICIENTS} coefficients (degree 4)",
+                                 source=robot.name, element=el)
+            coefficients = [float(x) for x in c.coefficients] + [0.0] * (MJCF_MAX_COEFFICIENTS - len(c.coefficients))
+            ET.SubElement(equality, "joint", name=c.name, joint1=robot.joints[c.joint].name,
+                          joint2=robot.joints[c.leader].name, polycoef=_vec(coefficients), **solver)
+        elif isinstance(c, Weld):
+            s1 = site(f"{c.name}_site1", c.body1, c.point1, c.rotation1)
+            s2 = site(f"{c.name}_site2", c.body2, c.point2, c.rotation2)
+            ET.SubElement(equality, "weld", name=c.name, site1=s1, site2=s2, **solver)
+        elif isinstance(c, LoopClosure):
+            s1 = site(f"{c.name}_site1", c.body1, c.point1)
+            s2 = site(f"{c.name}_site2", c.body2, c.point2)
+            ET.SubElement(equality, "connect", name=c.name, site1=s1, site2=s2, **solver)
+        else:
+            raise ModelError(f"constraint kind '{getattr(c, 'kind', type(c).__name__)}' has no MJCF form",
+                             source=robot.name, element=el)

@@ -290,6 +290,12 @@ class Robot:
     parameters: dict = field(default_factory=dict, compare=False, hash=False)
     source: str = ""
     dh: DHTable | None = field(default=None, compare=False)
+    constraints: tuple = ()
+    """Holonomic constraints ``f^ν(q) = 0`` on the tree's coordinates (:mod:`eombench.robots.constraints`):
+    joint couplings, loop closures, welds — the data of form (10.40).  Empty for an open tree."""
+    assembly: tuple | None = field(default=None, compare=False)
+    """A configuration on the constraint manifold (found by :func:`~eombench.robots.constraints.prepare`),
+    or a hint for the search; ``None`` for an open tree."""
 
     # -- sizes and structure -------------------------------------------------
     @property
@@ -317,6 +323,16 @@ class Robot:
             chain.append(b)
             b = self.parent_body(b)
         return chain[::-1]
+
+    @property
+    def constraint_rows(self) -> int:
+        """``m``: the number of independent constraint equations (multipliers ``λ_ν``)."""
+        return sum(len(c.rows) for c in self.constraints)
+
+    @property
+    def mobility(self) -> int:
+        """Degrees of freedom of the mechanism: coordinates minus independent constraint equations."""
+        return self.dof - self.constraint_rows
 
     @property
     def is_serial(self) -> bool:
@@ -348,6 +364,10 @@ class Robot:
             for row in j.origin_rotation:
                 yield from row
         yield from self.gravity
+        found = []
+        for c in self.constraints:
+            c.map_scalars(lambda x: found.append(x) or x)
+        yield from found
 
     def map_scalars(self, f) -> "Robot":
         """A copy with ``f`` applied to every parameter (masses, lengths, ...)."""
@@ -359,7 +379,8 @@ class Robot:
             for j in self.joints
         )
         dh = self.dh.map_scalars(f) if self.dh is not None else None
-        return replace(self, links=links, joints=joints, gravity=vec(self.gravity), dh=dh)
+        return replace(self, links=links, joints=joints, gravity=vec(self.gravity), dh=dh,
+                       constraints=tuple(c.map_scalars(f) for c in self.constraints))
 
     def numeric(self, values: dict | None = None) -> "Robot":
         """The robot with every symbol replaced by a float (defaults from :attr:`parameters`).
@@ -383,7 +404,9 @@ class Robot:
     def exact(self) -> "Robot":
         """The robot with exact rational parameters, and exactly rigid.
 
-        Every float becomes the exact rational it stands for.  A float rotation
+        Every float becomes the exact rational it stands for, and so does every exact irrational number
+        (``cos(pi/7)``: the rational of its double; rotations are then made exactly orthogonal as
+        below, so the exact model stays within rounding of the given one).  A float rotation
         matrix or unit axis is not exactly orthogonal or unit, and a model that
         is not exactly rigid breaks the identities the equivalence check tests
         exactly (e.g. Γ = Christoffel symbols of a, at 1e-19).  So each numeric
@@ -398,13 +421,17 @@ class Robot:
             if isinstance(x, int):
                 return sp.Integer(x)
             if isinstance(x, sp.Basic):
+                if not x.free_symbols and not x.is_Rational:     # cos(pi/7), sqrt(2): the rational of its double
+                    return sp.Rational(float(x))
                 return x.xreplace({f: sp.Rational(float(f)) for f in x.atoms(sp.Float)})
             return x
 
         exact = self.map_scalars(to_exact)
         joints = tuple(replace(j, origin_rotation=exact_rotation(j.origin_rotation), axis=exact_unit_vector(j.axis))
                        for j in exact.joints)
-        return replace(exact, joints=joints)
+        constraints = tuple(replace(c, rotation1=exact_rotation(c.rotation1), rotation2=exact_rotation(c.rotation2))
+                            if hasattr(c, "rotation1") else c for c in exact.constraints)
+        return replace(exact, joints=joints, constraints=constraints)
 
     def describe(self) -> dict:
         return {
@@ -413,6 +440,8 @@ class Robot:
             "joint_types": "".join("R" if t == REVOLUTE else "P" for t in self.joint_types),
             "parametric": self.is_parametric,
             "source": self.source,
+            "constraints": [{"name": c.name, "kind": c.kind, "rows": len(c.rows)} for c in self.constraints],
+            "mobility": self.mobility,
         }
 
 
@@ -446,6 +475,14 @@ def combine_inertials(links: Sequence[tuple[Link, Mat3, Vec3]]) -> tuple[Scalar,
 
 
 def merge_fixed_joints(links: Sequence[Link], joints: Sequence[Joint]) -> tuple[tuple[Link, ...], tuple[Joint, ...]]:
+    """Fold every fixed joint's child into its parent link (:func:`merge_fixed_joints_with_placements`
+    without the placements)."""
+    merged_links, merged_joints, _ = merge_fixed_joints_with_placements(links, joints)
+    return merged_links, merged_joints
+
+
+def merge_fixed_joints_with_placements(links: Sequence[Link], joints: Sequence[Joint]) \
+        -> tuple[tuple[Link, ...], tuple[Joint, ...], dict[int, tuple[int, Mat3, Vec3]]]:
     """Fold every fixed joint's child into its parent link.
 
     Input: links (``links[0]`` the root) and joints in any order with parent and
@@ -454,7 +491,13 @@ def merge_fixed_joints(links: Sequence[Link], joints: Sequence[Joint]) -> tuple[
     inertia of merged links are combined exactly (:func:`combine_inertials`),
     and joints hanging below a merged link get their origin composed with the
     fixed placement, so the kinematics and the mass matrix are unchanged.
+    The third result maps each original link index reached from the root to
+    ``(carrier, R, p)``: the new index of the link it was merged into and the
+    placement of its frame in the carrier's frame (a point ``x`` of the
+    original link is ``p + R x`` in the carrier), to move points fixed in
+    links (constraint anchors, sites) along.
     """
+    placements: dict[int, tuple[int, Mat3, Vec3]] = {}
     children: dict[int, list[Joint]] = {}
     for j in joints:
         children.setdefault(j.parent, []).append(j)
@@ -465,6 +508,7 @@ def merge_fixed_joints(links: Sequence[Link], joints: Sequence[Joint]) -> tuple[
 
     def visit(old_link: int, carrier: int, R: Mat3, p: Vec3) -> None:
         new_links[carrier][1].append((links[old_link], R, p))
+        placements[old_link] = (carrier, R, p)
         for j in children.get(old_link, []):
             # Placement of the joint frame in the carrier frame.
             Rj = _matmul(R, j.origin_rotation)
@@ -488,7 +532,7 @@ def merge_fixed_joints(links: Sequence[Link], joints: Sequence[Joint]) -> tuple[
         mass, com, inertia = combine_inertials(parts)
         out_links.append(Link(links[old_index].name, mass, com, inertia))
     out_joints = tuple(replace(j, parent=parent, child=child) for j, parent, child in new_joints)
-    return tuple(out_links), out_joints
+    return tuple(out_links), out_joints, placements
 
 
 # ---------------------------------------------------------------------------
@@ -552,6 +596,10 @@ def validate(robot: Robot) -> Robot:
         if all(a is not None for a in axis) and abs(math.fsum(a * a for a in axis) - 1.0) > 1e-9:
             raise ModelError(f"axis {tuple(axis)} is not a unit vector", source=src, element=el)
         check_inertial(robot.links[j.child], source=src)
+    if robot.constraints:
+        from .constraints import check_structure
+
+        check_structure(robot)
     return robot
 
 

@@ -16,7 +16,12 @@ Semantics follow the URDF specification (http://wiki.ros.org/urdf/XML):
   writing "unlimited") means no limit;
 * ``<inertial><origin xyz rpy>`` gives the centre of mass ``C_i`` and the frame
   in which ``<inertia>`` is written; the inertia is turned into the link frame
-  as ``R J Rᵀ``.
+  as ``R J Rᵀ``;
+* ``<mimic joint multiplier offset>`` on a revolute or prismatic joint couples
+  it to the joint it names, ``q = multiplier · q_joint + offset`` (defaults 1
+  and 0): a :class:`~eombench.robots.constraints.JointCoupling`, with the robot
+  then prepared by :func:`~eombench.robots.constraints.prepare`.  The mimicking
+  joint keeps its coordinate; the coupling is a constraint of form (10.40).
 
 Fixed joints (and the joints named in ``fixed``) are folded into their parent
 link by :func:`~eombench.robots.model.merge_fixed_joints`, so the robot has one
@@ -85,14 +90,16 @@ def load_urdf(source: str | os.PathLike, *, name: str | None = None, fixed: Iter
         A validated robot with fixed joints merged into their parent links and
         one coordinate per remaining revolute or prismatic joint, numbered by a
         depth-first walk from the root link; :attr:`Robot.source` is the file
-        path (or ``"<string>"``).
+        path (or ``"<string>"``).  Mimic joints are coupled to their leaders by
+        :attr:`Robot.constraints` (a mimic joint locked with ``fixed=`` is just fixed).
 
     Raises
     ------
     ModelError
         For anything that is not a fixed-base tree of rigid bodies with valid
         mass properties: malformed XML, missing or non-numeric values, unknown,
-        multi-DoF or mimic joints, links missing or used twice, kinematic loops,
+        multi-DoF joints, a mimic of a missing or fixed joint (or of itself),
+        mimic cycles, links missing or used twice, kinematic loops,
         several root links, moving links without mass, non-physical inertias.
 
     Examples
@@ -141,7 +148,12 @@ def load_urdf(source: str | os.PathLike, *, name: str | None = None, fixed: Iter
                                                         "fixed joints; check the <origin> values")
 
     robot = Robot(robot_name, merged_links, merged_joints, gravity=tuple(gravity), source=where)
-    return validate(robot)
+    couplings = reader.couplings(specs, merged_joints)
+    if not couplings:
+        return validate(robot)
+    from .constraints import prepare
+
+    return prepare(validate(replace(robot, constraints=couplings)))
 
 
 # ---------------------------------------------------------------------------
@@ -174,6 +186,8 @@ class _JointSpec:
     joint: Joint
     parent: str
     child: str
+    mimic: tuple[str, float, float] | None = None
+    """``(leader, multiplier, offset)`` of a moving joint's ``<mimic>``."""
 
 
 class _URDFReader:
@@ -327,10 +341,6 @@ class _URDFReader:
                 raise self.error(element, f"is a {urdf_type} joint; eombench models fixed-base chains and trees "
                                           "with one coordinate per joint: remove it (a floating base link "
                                           "becomes the fixed root) or pass it in fixed= to lock it")
-            if urdf_type in _MOVING_TYPES and node.find("mimic") is not None:
-                raise self.error(element, f"mimics joint '{node.find('mimic').get('joint')}'; eombench needs one "
-                                          "independent coordinate per joint: pass it in fixed= to lock it, "
-                                          "or remove the <mimic>")
 
         parent, child = (self._link_reference(node, tag, element, link_names) for tag in ("parent", "child"))
         xyz, rpy = self.origin(self._single(node, "origin", element), element)
@@ -348,7 +358,42 @@ class _URDFReader:
                 lower = upper = None
         joint = replace(joint, type=_MOVING_TYPES[urdf_type], lower=lower, upper=upper,
                         axis=normalized_axis(axis, source=self.source, element=element))
-        return _JointSpec(joint, parent, child)
+        return _JointSpec(joint, parent, child, self.mimic(node, joint_name, element))
+
+    def mimic(self, node: ET.Element, joint_name: str, element: str) -> tuple[str, float, float] | None:
+        """``(leader, multiplier, offset)`` of the joint's ``<mimic>``, ``None`` without one."""
+        mimic = self._single(node, "mimic", element)
+        if mimic is None:
+            return None
+        leader = mimic.get("joint")
+        if leader is None or not leader.strip():
+            raise self.error(element, "<mimic> has no joint attribute; name the joint it follows")
+        if leader == joint_name:
+            raise self.error(element, f"mimics itself (<mimic joint=\"{leader}\">); name another joint, or "
+                                      "remove the <mimic>")
+        return (leader, self.number(mimic, "multiplier", element, 1.0), self.number(mimic, "offset", element, 0.0))
+
+    def couplings(self, specs: list[_JointSpec], joints: tuple[Joint, ...]) -> tuple:
+        """The :class:`~eombench.robots.constraints.JointCoupling` of each moving mimic joint."""
+        from .constraints import JointCoupling
+
+        index = {joint.name: k for k, joint in enumerate(joints)}
+        declared = {spec.joint.name for spec in specs}
+        out = []
+        for spec in specs:
+            if spec.mimic is None or spec.joint.name not in index:
+                continue
+            leader, multiplier, offset = spec.mimic
+            element = f"joint '{spec.joint.name}'"
+            if leader not in declared:
+                raise self.error(element, f"mimics joint '{leader}', which does not exist; the <mimic joint=...> "
+                                          "must name a joint of the robot")
+            if leader not in index:
+                raise self.error(element, f"mimics joint '{leader}', which is fixed (locked with fixed= or of type "
+                                          "fixed); a mimic joint must follow a moving joint: lock both, or neither")
+            out.append(JointCoupling(f"{spec.joint.name}_mimic", index[spec.joint.name], index[leader],
+                                     (offset, multiplier)))
+        return tuple(out)
 
     def _link_reference(self, node: ET.Element, tag: str, element: str, link_names: set[str]) -> str:
         reference = self._single(node, tag, element, required=True)

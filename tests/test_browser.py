@@ -81,9 +81,15 @@ def test_the_report_opens_from_disk_with_every_image_loaded_and_no_network(brows
     page.close()
 
 
-def test_the_demo_page_renders_its_equations_as_mathml_with_no_network(browser, tmp_path):
-    eombench("demo", "--out", str(tmp_path))
-    page, requests = open_offline(browser, tmp_path / "demo.html", "demo.png")
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo")
+    eombench("demo", "--out", str(out))
+    return out / "demo.html"
+
+
+def test_the_demo_page_renders_its_equations_as_mathml_with_no_network(browser, demo):
+    page, requests = open_offline(browser, demo, "demo.png")
     boxes = page.evaluate("""Array.from(document.querySelectorAll('math')).map(m => {
                                  const r = m.getBoundingClientRect(); return [r.width, r.height]; })""")
     assert len(boxes) > 40
@@ -94,4 +100,61 @@ def test_the_demo_page_renders_its_equations_as_mathml_with_no_network(browser, 
     assert all(url.startswith(("file://", "data:")) for url in requests), requests
     text = page.inner_text("body")
     assert "The four methods reduce to the same form (10.9)" in text and "identical" in text
+    page.close()
+
+
+# Every matrix of two or more rows: the brackets beside it in its <mrow>, their heights and the table's, in px.
+MATRIX_BRACKETS = """Array.from(document.querySelectorAll('mtable'))
+    .filter(t => t.querySelectorAll(':scope > mtr').length >= 2)
+    .map(t => ({table_h: t.getBoundingClientRect().height,
+                fences_h: t.parentElement.localName !== 'mrow' ? [] : Array.from(t.parentElement.children)
+                    .filter(m => m.localName === 'mo' && '[]()'.includes(m.textContent.trim()))
+                    .map(m => m.getBoundingClientRect().height)}))"""
+
+
+def test_the_demo_page_stretches_its_matrix_brackets_over_the_rows(browser, demo):
+    """Both brackets of a matrix of ≥ 2 rows are as tall as its table, less 1 px at most (Chromium stretches
+    them only with a math font that has an OpenType MATH table: the page embeds one, which must be in use)."""
+    page, requests = open_offline(browser, demo, "demo-brackets.png")
+    page.evaluate("document.fonts.ready.then(() => true)")
+    embedded = page.evaluate("""Array.from(document.fonts).map(f => [f.family.replace(/["']/g, ''), f.status])""")
+    assert ["eombench LM Math", "loaded"] in embedded, embedded
+    matrices = page.evaluate(MATRIX_BRACKETS)
+    assert len(matrices) >= 20, matrices                 # the page's M, Γ, Q, recursions, ...
+    short = [m for m in matrices if len(m["fences_h"]) != 2 or min(m["fences_h"]) < m["table_h"] - 1.0]
+    assert not short, f"{len(short)} of {len(matrices)} matrices with brackets shorter than the rows: {short[:5]}"
+    assert all(url.startswith(("file://", "data:")) for url in requests), requests
+    page.close()
+
+
+@pytest.fixture(scope="module")
+def fourbar_demo(tmp_path_factory):
+    out = tmp_path_factory.mktemp("demo-fourbar")
+    eombench("demo", "--robot", "fourbar", "--out", str(out))
+    return out / "demo.html"
+
+
+# The animated SVG's size, its <animate> elements, and the coupler's bars at two times of the (paused) animation.
+MECHANISM = """(() => { const svg = document.querySelector('#mechanism-animation');
+    const r = svg.getBoundingClientRect(), bar = svg.querySelector("polyline.link[data-link='2']");
+    svg.pauseAnimations(); svg.setCurrentTime(0); const a = bar.getBBox();
+    svg.setCurrentTime(0.4); const b = bar.getBBox(); svg.unpauseAnimations();
+    return {w: r.width, h: r.height, animate: svg.querySelectorAll('animate').length,
+            frames: document.querySelectorAll('#mechanism-frames g.frame').length,
+            strip_w: document.querySelector('#mechanism-frames').getBoundingClientRect().width,
+            at0: [a.x, a.y, a.width, a.height], at04: [b.x, b.y, b.width, b.height]}; })()"""
+
+
+def test_the_fourbar_demo_opens_offline_and_animates_its_mechanism(browser, fourbar_demo):
+    page, requests = open_offline(browser, fourbar_demo, "demo-fourbar.png")
+    assert all(url.startswith(("file://", "data:")) for url in requests), requests
+    m = page.evaluate(MECHANISM)
+    assert m["w"] > 100 and m["h"] > 100, m
+    assert m["animate"] >= 10 and m["frames"] == 8 and m["strip_w"] > 500, m
+    assert max(abs(x - y) for x, y in zip(m["at0"], m["at04"])) > 1.0, m        # the coupler moves
+    page.locator("#mechanism-animation").screenshot(path=str(SCREENSHOTS / "demo-fourbar-animation.png"))
+    text = page.inner_text("body")
+    assert "The four methods reduce to the same form (10.40)" in text
+    assert "3. The multipliers: the reaction at the cut" in text
+    assert page.evaluate("document.querySelectorAll('#multiplier-values tr.lam').length") == 2
     page.close()

@@ -36,9 +36,11 @@ def test_list_robots_has_every_column_and_the_chain_family_apart():
     rows = catalogue["robots"]
     names = [row["name"] for row in rows]
     assert len(names) == len(set(names))
-    assert {"planar_2r", "double_pendulum", "scara", "stanford", "puma560", "ur5", "panda", "iiwa"} == set(names)
+    assert {"planar_2r", "double_pendulum", "scara", "stanford", "puma560", "ur5", "panda", "iiwa",
+            "fourbar", "slider_crank", "five_bar", "delta", "panda_fingers"} == set(names)
     for row in rows:
-        assert set(row) == {"name", "dof", "joint_types", "source", "parametric"}
+        assert set(row) == {"name", "dof", "joint_types", "source", "parametric", "mobility"}
+        assert type(row["mobility"]) is int and 0 < row["mobility"] <= row["dof"]
         assert row["source"]
         assert type(row["dof"]) is int and row["dof"] == len(row["joint_types"])      # every robot: an integer DoF
     assert [f["name"] for f in catalogue["families"]] == ["chain:N"]
@@ -52,7 +54,8 @@ def test_every_catalogue_robot_loads_as_advertised_and_is_valid(row):
     assert robot.dof == row["dof"]
     assert robot.describe()["joint_types"] == row["joint_types"]
     assert robot.is_parametric == row["parametric"]
-    assert robot.is_serial
+    assert robot.mobility == row["mobility"]
+    assert robot.is_serial or robot.constraints      # the open robots are chains; the mechanisms close loops
     validate(robot)
     numeric = robot.numeric() if robot.is_parametric else robot
     # MuJoCo refuses inertias that no body can have (triangle inequality), independently of validate.

@@ -14,6 +14,8 @@ BUILT_IN = {"general_laws", "dalembert", "lagrange", "newton_euler"}
 
 FAST = ["planar_2r", "double_pendulum", "scara", "chain:1", "chain:3", "chain:4:1"]
 SLOW = ["stanford", "puma560", "ur5", "panda", "iiwa", "chain:7:3"]
+CONSTRAINED_FAST = ["fourbar", "slider_crank", "five_bar"]
+CONSTRAINED_SLOW = ["delta", "panda_fingers"]
 
 
 def test_all_four_methods_are_registered():
@@ -43,3 +45,29 @@ def test_methods_agree(spec):
 @pytest.mark.parametrize("spec", SLOW)
 def test_methods_agree_slow(spec):
     _check(spec)
+
+
+def _check_constrained(spec: str) -> dict:
+    """(10.40) on top: the multiplier terms of every method exactly, every method's q̈ and λ against the
+    others and Pinocchio to 1e-9, MuJoCo within its stated tolerance, the simulated motion's drifts."""
+    report = _check(spec)
+    c = report["constrained"]
+    names = {x["name"] for x in report["identities"]}
+    assert {"multiplier terms are −λ_ν ∂f^ν/∂q^γ (10.40)", "reduced Γ* = Christoffel symbols of a*",
+            "reactions do no work on admissible velocities (q̇ᵀ Q^r = 0)"} <= names
+    assert len(c["methods"]) == len(BUILT_IN) - 1 and all(r["ok"] for r in c["methods"])
+    solved = {(e["engine"], e["method"]) for e in c["engines"] if e["status"] == "ok"}
+    assert solved == {(e, m) for e in ("pinocchio", "mujoco") for m in BUILT_IN}
+    assert c["motion"]["energy_drift"] <= c["motion"]["energy_bound"]
+    return report
+
+
+@pytest.mark.parametrize("spec", CONSTRAINED_FAST)
+def test_methods_agree_on_constrained_mechanisms(spec):
+    _check_constrained(spec)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("spec", CONSTRAINED_SLOW)
+def test_methods_agree_on_constrained_mechanisms_slow(spec):
+    _check_constrained(spec)

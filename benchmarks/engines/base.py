@@ -54,6 +54,30 @@ class EngineResult:
     C: np.ndarray | None = None
 
 
+@dataclass(frozen=True, eq=False)
+class ConstrainedResult:
+    """The constrained forward dynamics (10.40) at one state, in the robot's joint order.
+
+    Attributes
+    ----------
+    qdd : ndarray, shape (n,)
+        The accelerations ``q̈``.
+    reaction : ndarray, shape (n,)
+        The generalized reaction of the constraints ``Q^r = Jᵀ λ`` as the engine forms it (its own
+        constraint rows and multipliers), so that engines with different rows can be compared.
+    method : str
+        How the engine solved it (e.g. ``"constraintDynamics (rigid constraint models)"``).
+    """
+
+    qdd: np.ndarray
+    reaction: np.ndarray
+    method: str = ""
+
+
+class ConstraintsUnsupported(NotImplementedError):
+    """The engine cannot take this robot's constraints (said in one line)."""
+
+
 class ReferenceEngine(abc.ABC):
     """A numeric rigid-body library that evaluates the terms of (10.9).
 
@@ -142,6 +166,16 @@ class ReferenceEngine(abc.ABC):
         """All terms of (10.9) at ``(q, q̇)``."""
         return EngineResult(M=self.mass_matrix(q), h=self.velocity_term(q, qd), g=self.gravity_term(q),
                             C=self.coriolis_matrix(q, qd))
+
+    def constrained_dynamics(self, q, qd, tau) -> ConstrainedResult:
+        """``q̈`` and the generalized reaction of the robot's constraints at a consistent state, under
+        the drives ``τ`` (form (10.40)); raises :class:`ConstraintsUnsupported` if the engine has none."""
+        qdd, reaction, how = self._constrained_dynamics(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"),
+                                                        self._to_engine_order(tau, "tau"))
+        return ConstrainedResult(self._to_robot_order(qdd), self._to_robot_order(reaction), how)
+
+    def _constrained_dynamics(self, q, qd, tau):
+        raise ConstraintsUnsupported(f"{self.name} does not solve constrained dynamics here")
 
     def close(self) -> None:
         """Release native resources (nothing to release by default)."""

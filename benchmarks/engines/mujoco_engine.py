@@ -6,6 +6,14 @@
 ``g(q)``               ``qfrc_bias`` at ``q̇ = 0``
 =====================  ==========================================================
 
+Constrained dynamics (10.40): the MJCF carries the robot's constraints as ``<equality>`` (``connect``,
+``weld``, ``joint`` with ``polycoef``; :func:`~eombench.robots.export.to_mjcf`).  MuJoCo's equality
+constraints are soft: the constraint force solves ``(A + R) f = a_ref − J q̈₀`` with the regularizer
+``R = (1 − d)/d · diag(A)`` from the impedance ``d`` of ``solimp``.  The engine uses the stiffest settings
+MuJoCo accepts (:data:`STIFF_SOLIMP`, :data:`STIFF_SOLREF`), so ``q̈`` differs from the hard constraint by
+about ``(1 − d)/d`` relative; ``q̈ = qacc`` and the generalized reaction ``qfrc_constraint`` after
+``mj_forward`` with ``qfrc_applied = τ``.
+
 MuJoCo's ``qfrc_bias`` is ``C(q, q̇) q̇ + g(q)``; splitting it with a gravity-free
 model avoids subtracting two large numbers.  The model comes from
 :func:`~eombench.robots.export.to_mjcf`: no geoms (so no contacts), no armature,
@@ -36,6 +44,12 @@ def _dense_mass_matrix(model: "mujoco.MjModel", data: "mujoco.MjData") -> np.nda
     except TypeError:
         mujoco.mj_fullM(model, dense, data.qM)
     return dense
+
+
+STIFF_SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
+"""Impedance ``d = 0.9999`` everywhere (MuJoCo's largest): a regularizer 1e-4 of the constraint's inertia."""
+STIFF_SOLREF = (0.0002, 1.0)
+"""Time constant 0.2 ms, critically damped (with ``timestep`` 1e-4, above MuJoCo's floor of 2 steps)."""
 
 
 class MujocoEngine(ReferenceEngine):
@@ -101,3 +115,16 @@ class MujocoEngine(ReferenceEngine):
 
     def _gravity_term(self, q):
         return self._forward(self.model, self.data, q, np.zeros(self.dof)).qfrc_bias.copy()
+
+    def _constrained_dynamics(self, q, qd, tau):
+        if not hasattr(self, "_constrained_model"):
+            mjcf = to_mjcf(self.robot, solref=STIFF_SOLREF, solimp=STIFF_SOLIMP)
+            self._constrained_model = mujoco.MjModel.from_xml_string(mjcf)
+            self._constrained_model.opt.gravity[:] = np.asarray(self.robot.gravity, dtype=float)
+            self._constrained_model.opt.timestep = 1e-4
+            self._constrained_data = mujoco.MjData(self._constrained_model)
+        data = self._constrained_data
+        data.qfrc_applied[:] = tau
+        self._forward(self._constrained_model, data, q, qd)
+        return data.qacc.copy(), data.qfrc_constraint.copy(), (
+            f"mj_forward with <equality>, solimp {STIFF_SOLIMP[0]:g}, solref {STIFF_SOLREF[0]:g} s (soft)")

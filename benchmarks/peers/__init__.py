@@ -55,6 +55,8 @@ class Peer(FormationMethod):
     terms: str = ""
     modules: tuple[str, ...] = ()
     install: str = ""        # the package(s) to install, for the "unavailable" message
+    constrained: bool = False
+    """Does the tool form constrained systems (10.40)?  Otherwise a robot with constraints is not applicable."""
 
     @classmethod
     def unavailable(cls) -> str | None:
@@ -69,6 +71,8 @@ class Peer(FormationMethod):
 
     def applicable(self, robot: Robot) -> str | None:
         """Why the peer cannot take ``robot``, or ``None``."""
+        if robot.constraints and not self.constrained:
+            return "it forms open trees only, and this robot has constraints (closed loops or coupled joints)"
         return None
 
     def import_seconds(self) -> float:
@@ -90,9 +94,10 @@ class Peer(FormationMethod):
         import_s = self.import_seconds()
         result, seconds = self._peer_form(robot)
         formed = self._residuals(robot, result)
-        if len(formed.residuals) != robot.dof:
+        expected = robot.mobility if formed.reduced else robot.dof
+        if len(formed.residuals) != expected:
             raise RuntimeError(f"peer '{self.name}' gave {len(formed.residuals)} equations for a robot "
-                               f"with {robot.dof} coordinates")
+                               f"with {expected} {'degrees of freedom' if formed.reduced else 'coordinates'}")
         formed.seconds, formed.import_seconds = seconds, import_s
         return formed
 

@@ -80,6 +80,8 @@ class Urdf2casadiRNEA(_CasadiPeer):
     install = "urdf2casadi"
 
     def applicable(self, robot: Robot) -> str | None:
+        if (reason := super().applicable(robot)) is not None:
+            return reason
         if not robot.is_serial:
             return "urdf2casadi forms one chain from a root to a tip link; this robot branches"
         return None

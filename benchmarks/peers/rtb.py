@@ -163,6 +163,8 @@ class RtbPeer(Peer):
     install = "roboticstoolbox-python"
 
     def applicable(self, robot: Robot) -> str | None:
+        if (reason := super().applicable(robot)) is not None:
+            return reason
         if robot.dh is None:
             return "no DH table (roboticstoolbox's symbolic Newton–Euler takes DH robots)"
         if robot.dh.convention not in CONVENTIONS:

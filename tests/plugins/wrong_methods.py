@@ -107,3 +107,25 @@ class NoName(FormationMethod):
 
 NOT_A_METHOD = object()
 """An entry point may name this by mistake."""
+
+
+class FlippedReaction(FormationMethod):
+    """Newton–Euler with the multiplier term of equation 0 flipped (for constrained robots).
+
+    ``E_0 + 2 λ·(∂E_0/∂λ)`` turns ``−λ_ν ∂f^ν/∂q^0`` into ``+λ_ν ∂f^ν/∂q^0``: still affine in λ with no
+    λ·q̇ terms, and ``a``, ``Γ``, ``Q`` untouched — only the check of the multiplier terms against the
+    harness's own ``∂f/∂q`` (10.40) can find it.
+    """
+
+    name = "flipped_reaction"
+    title = "Newton–Euler with the cut's reaction flipped in equation 0 (deliberately wrong)"
+
+    def _form(self, robot, backend):
+        formed = NewtonEuler()._form(robot, backend)
+        x = formed.coordinates
+        E0 = formed.residuals[0]
+        term = backend.zero
+        for lam in x.lam:
+            term = term + backend.diff(E0, lam) * lam
+        residuals = [E0 - 2 * term] + list(formed.residuals[1:])
+        return dataclasses.replace(formed, method=self.name, residuals=residuals)
