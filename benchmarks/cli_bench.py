@@ -230,7 +230,9 @@ def print_bench_summary(table, console, store_path) -> None:
     from .bench import formation_seconds, is_peer, peer_comparison
 
     for (robot, target), g in table.groupby(["robot", "target"], sort=False):
-        what = "the canonical form (10.9)" if target == "canonical" else "the inverse dynamics τ"
+        constrained = "mobility" in g and g.mobility.notna().any()
+        what = ("the canonical form (10.9)" if target == "canonical" else "the inverse dynamics τ") + (
+            f" with the multipliers of (10.40), mobility {int(g.mobility.dropna().iloc[0])}" if constrained else "")
         out = Table(title=f"{escape(robot)} ({int(g.dof.iloc[0]) if g.dof.notna().any() else '?'} DoF): "
                           f"formation of {what}, median over repetitions",
                     title_justify="left", caption="status: the formation (what --timeout bounds); check: the "
