@@ -293,7 +293,8 @@ class Motion:
 
 def simulate(graph, robot, state: ConsistentState, seconds: float = SIMULATED_SECONDS, frames: int = 25) -> Motion:
     """Integrate (10.40) under gravity with no drives from ``state`` (DOP853, ``rtol = 1e-11``); the KKT
-    accelerations from the formed result's ``M``, ``h``, ``g`` and the harness's ``J``, no stabilization."""
+    accelerations of :func:`method_dynamics` (the formed result's ``M``, ``h``, ``g`` and multiplier terms,
+    the harness's ``J`` at acceleration level), no stabilization."""
     from scipy.integrate import solve_ivp
 
     from eombench.robots.constraints import length_scale
@@ -307,7 +308,8 @@ def simulate(graph, robot, state: ConsistentState, seconds: float = SIMULATED_SE
     def rhs(_, x):
         q, qd = x[:n], x[n:]
         terms = formed_terms(graph, robot, q[None, :], qd[None, :])
-        qdd, _ = kkt_forward_dynamics(terms.M[0], terms.h[0], terms.g[0], N.J(q), N.Jdot_qd(q, qd), zero)
+        qdd, _ = kkt_forward_dynamics(terms.M[0], terms.h[0], terms.g[0], N.J(q), N.Jdot_qd(q, qd), zero,
+                                      reaction_jacobian=terms.J[0])
         return np.concatenate([qd, qdd])
 
     def energy(q, qd):

@@ -925,9 +925,10 @@ def _multiplier_section_html(demo: Demo) -> list[str]:
 def _motion_html(demo: Demo) -> list[str]:
     mo = demo.motion
     text = (f"<p>The {html.escape(demo.robot)} let go from rest under gravity, no drives: q(t) integrated with "
-            f"(10.40) from {html.escape(mo['method'])}'s equations (the KKT system with the harness's J; DOP853, no "
-            "constraint stabilization). Bars join each link's joint to what it carries, dots mark the centres of "
-            "mass, the red ring the cut point P, where the loop was cut and the multipliers act.</p>"
+            f"(10.40) from {html.escape(mo['method'])}'s equations (the KKT system of its own (10.40), the "
+            "constraint at acceleration level from the harness's J; DOP853, no constraint stabilization). Bars join "
+            "each link's joint to what it carries, dots mark the centres of mass, the red ring the cut point P, where "
+            "the loop was cut and the multipliers act.</p>"
             f"<p class='muted'>{html.escape(_motion_sentence(mo))}.</p>")
     return ["<h2 id='mechanism'>The mechanism moving</h2>",
             f"<div class='figure'>{mo['animation_svg']}<div class='text'>{text}</div></div>",
