@@ -650,6 +650,8 @@ def summary(frame):
         median = lambda column: ok[column].median() if len(ok) and column in ok else float("nan")  # noqa: E731
         rows.append({
             "robot": robot, "dof": int(g.dof.dropna().iloc[0]) if g.dof.notna().any() else None,
+            "mobility": (int(g.mobility.dropna().iloc[0]) if "mobility" in g and g.mobility.notna().any()
+                         else None),
             "method": method, "backend": backend, "target": target, "status": _tally(g.status), "runs": len(ok),
             "terms": next((t for t in g.get("terms", []) if isinstance(t, str) and t), ""),
             "import_s": median("import_s"),
