@@ -816,7 +816,7 @@ def _constrained_summary_text(demo: Demo) -> str:
             lines.append(f"    {c['method']:13s} vs {c['against']:9s} q̈ {c['qdd']:.1e}, λ {c['lam']:.1e} "
                          f"(tol {c['tol']:g}{'' if c['lam_judged'] else ', on q̈'}) {'agree' if c['ok'] else 'DISAGREE'}")
     s = demo.sample
-    lines.append(f"  M, C q̇, g of the tree at the same state:")
+    lines.append("  M, C q̇, g of the tree at the same state:")
     lines += _engine_lines(s)
     mo = demo.motion
     lines.append(f"  the motion: {_motion_sentence(mo)}")

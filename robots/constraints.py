@@ -71,7 +71,7 @@ from typing import ClassVar, Sequence
 import numpy as np
 import sympy as sp
 
-from .model import IDENTITY3, ZERO3, Mat3, ModelError, Scalar, Vec3
+from .model import Mat3, ModelError, Scalar, Vec3
 
 # ---------------------------------------------------------------------------
 # The three kinds
@@ -575,4 +575,4 @@ def _numerics(robot, parameters: tuple) -> ConstraintNumerics:
 
 __all__ = ["Constraint", "ConstraintNumerics", "JointCoupling", "KINDS", "LoopClosure", "Weld", "assemble",
            "check_structure", "constraint_functions", "coordinate_symbols", "independent_rows", "link_placements",
-           "numerics", "prepare", "row_count", "row_labels", "vee_skew", "IDENTITY3", "ZERO3"]
+           "numerics", "prepare", "row_count", "row_labels", "vee_skew"]

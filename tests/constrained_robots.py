@@ -81,7 +81,7 @@ def spatial_loop(seed: int = 5) -> Robot:
     links, joints = _tree("loop", [0, 1, 2, 0, 4, 5], [REVOLUTE] * 6, seed)
     open_tree = Robot("spatial_loop", links, joints)
     q = np.random.default_rng(seed + 1).uniform(-1, 1, 6)
-    (R1, p1), (R2, p2) = _placement_at(open_tree, q, 3), _placement_at(open_tree, q, 6)
+    (_, p1), (R2, p2) = _placement_at(open_tree, q, 3), _placement_at(open_tree, q, 6)
     # the tip of chain 1 seen from link 6 there, rounded to a small rational (the assembly moves to fit)
     point2 = tuple(sp.Rational(round(float(x) * 64), 64) for x in R2.T @ (p1 - p2))
     return prepare(validate(Robot("spatial_loop", links, joints, assembly=tuple(q),
