@@ -408,10 +408,11 @@ def run_reference(spec: dict) -> dict:
 
 def _engine_qdd(engine, states) -> list | None:
     """An engine's constrained ``q̈`` at the consistent states, ``None`` if it has no constraints."""
+    from .constrained import engine_dynamics
     from .engines.base import ConstraintsUnsupported
 
     try:
-        return [engine.constrained_dynamics(s.q, s.qd, s.tau).qdd.tolist() for s in states]
+        return engine_dynamics(engine, states)[0].tolist()
     except ConstraintsUnsupported:
         return None
 

@@ -104,6 +104,16 @@ def multipliers_from_reaction(J: np.ndarray, reaction: np.ndarray) -> np.ndarray
     return np.linalg.lstsq(J.T, reaction, rcond=None)[0]
 
 
+def engine_dynamics(engine, states: list[ConsistentState]) -> tuple[np.ndarray, np.ndarray, str]:
+    """An open engine's constrained ``q̈[s]`` and ``λ[s]`` at the states, ``λ`` in eombench's rows (from its
+    generalized reaction, :func:`multipliers_from_reaction`), and how it solved them; raises
+    :class:`~eombench.benchmarks.engines.base.ConstraintsUnsupported` for an engine without constraints."""
+    N = numerics(engine.robot)
+    results = [engine.constrained_dynamics(s.q, s.qd, s.tau) for s in states]
+    lam = np.array([multipliers_from_reaction(N.J(s.q), r.reaction) for s, r in zip(states, results)])
+    return np.array([r.qdd for r in results]), lam, results[0].method
+
+
 # ---------------------------------------------------------------------------
 # A formed result's own terms at given states
 # ---------------------------------------------------------------------------

@@ -105,26 +105,22 @@ def constrained_cross_check(robot: Robot, states: int, seed: int, engines: Seque
     """
     import numpy as np
 
-    from eombench.robots.constraints import numerics, row_labels
+    from eombench.robots.constraints import row_labels
 
-    from .constrained import consistent_states, multipliers_from_reaction
+    from .constrained import consistent_states, engine_dynamics
     from .engines.base import ConstraintsUnsupported
     from .verify import MUJOCO_CONSTRAINED_TOL, PINOCCHIO_CONSTRAINED_TOL
 
-    N = numerics(robot)
     sampled = consistent_states(robot, states, seed)
     solved, how, unsupported = {}, {}, {}
     for name in engines:
         with get_engine(name)(robot) as engine:
             try:
-                results = [engine.constrained_dynamics(s.q, s.qd, s.tau) for s in sampled]
+                qdd, lam, how[name] = engine_dynamics(engine, sampled)
             except ConstraintsUnsupported as error:
                 unsupported[name] = str(error)
                 continue
-        how[name] = results[0].method
-        solved[name] = {"qdd": [r.qdd.tolist() for r in results],
-                        "lam": [multipliers_from_reaction(N.J(s.q), r.reaction).tolist()
-                                for s, r in zip(sampled, results)]}
+        solved[name] = {"qdd": qdd.tolist(), "lam": lam.tolist()}
     pairs = []
     for a, b in itertools.combinations(solved, 2):
         tol = MUJOCO_CONSTRAINED_TOL if "mujoco" in (a, b) else PINOCCHIO_CONSTRAINED_TOL

@@ -86,14 +86,17 @@ def _child(conn, method_name: str, robot, points, q_states, backend: str, consis
 def _constrained_child(outcome: MethodOutcome, formed, consistent, simulate: bool) -> None:
     """(10.40) at consistent states: KKT ``q̈``, ``λ`` from the method's own terms, the reactions' work,
     the reduced form's identities, and (``simulate``) a short motion under gravity."""
+    from eombench.robots.constraints import has_nonlinear_coupling
+
     from . import constrained
 
     name, robot = outcome.method, formed.robot
     graph = formed.backend.graph(formed.residuals)
     qdd, lam, terms = constrained.method_dynamics(graph, robot, consistent)
     outcome.qdd, outcome.lam = qdd, lam
-    rest = [constrained.ConsistentState(s.q, 0 * s.qd, s.tau) for s in consistent]
-    outcome.at_rest = constrained.method_dynamics(graph, robot, rest)[:2]
+    if has_nonlinear_coupling(robot):          # what MuJoCo is compared with (its joint equality, at rest)
+        rest = [constrained.ConsistentState(s.q, 0 * s.qd, s.tau) for s in consistent]
+        outcome.at_rest = constrained.method_dynamics(graph, robot, rest)[:2]
     checks = [constrained.reactions_do_no_work(name, robot, consistent, qdd, terms)]
     checks += constrained.reduced_form_checks(name, robot, lambda qs: reduction.float_canonical(formed, qs),
                                               consistent)
@@ -240,15 +243,14 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
 
 def _constrained_report(robot, consistent, formed: list[MethodOutcome], engines) -> dict:
     """Every method's KKT ``q̈``, ``λ`` against the first method's, Pinocchio's and MuJoCo's."""
-    from eombench.robots.constraints import JointCoupling, numerics, row_labels
+    from eombench.robots.constraints import has_nonlinear_coupling, row_labels
 
-    from .constrained import ConsistentState, multipliers_from_reaction
+    from .constrained import ConsistentState, engine_dynamics
     from .engines import get_engine
     from .engines.base import ConstraintsUnsupported
 
     numeric = robot.numeric() if robot.is_parametric else robot
-    N = numerics(numeric)
-    nonlinear_coupling = any(isinstance(c, JointCoupling) and c.degree > 1 for c in robot.constraints)
+    nonlinear_coupling = has_nonlinear_coupling(robot)
     rows = []
     solved = [o for o in formed if o.qdd is not None]
     if solved:
@@ -265,17 +267,15 @@ def _constrained_report(robot, consistent, formed: list[MethodOutcome], engines)
         states = [ConsistentState(s.q, 0 * s.qd, s.tau) for s in consistent] if at_rest else consistent
         try:
             with get_engine(name)(numeric) as engine:
-                results = [engine.constrained_dynamics(s.q, s.qd, s.tau) for s in states]
+                qdd, lam, how = engine_dynamics(engine, states)
         except ConstraintsUnsupported as error:
             engine_rows.append({"engine": name, "status": "not applicable", "detail": str(error)})
             continue
-        qdd = np.array([r.qdd for r in results])
-        lam = np.array([multipliers_from_reaction(N.J(s.q), r.reaction) for s, r in zip(states, results)])
         for o in solved:
             worst = _worst(*(o.at_rest if at_rest else (o.qdd, o.lam)), qdd, lam)
             engine_rows.append({"engine": name, "method": o.method, "status": "ok", **worst, "tol": tol,
                                 "ok": bool(worst["qdd"] <= tol and (name != "pinocchio" or worst["lam"] <= tol)),
-                                "how": results[0].method + (" at rest (q̇ = 0)" if at_rest else "")})
+                                "how": how + (" at rest (q̇ = 0)" if at_rest else "")})
     for r in rows:
         r["ok"] = bool(r["qdd"] <= r["tol"] and r["lam"] <= r["tol"])
     motion = next((o.motion for o in formed if o.motion is not None), None)

@@ -173,14 +173,12 @@ def _multipliers(robot, derivations: dict, state) -> dict:
     """``q̈`` and ``λ`` at ``state``: each method's KKT solution from its own (symbolic, parametric) equations,
     and each engine's constrained dynamics with its generalized reaction written as ``Jᵀ λ`` in our rows."""
     from eombench.benchmarks.compare import relative_difference
-    from eombench.benchmarks.constrained import multipliers_from_reaction
+    from eombench.benchmarks.constrained import engine_dynamics
     from eombench.benchmarks.engines import ENGINES, get_engine
     from eombench.benchmarks.engines.base import ConstraintsUnsupported
     from eombench.benchmarks.verify import MUJOCO_CONSTRAINED_TOL, PINOCCHIO_CONSTRAINED_TOL
-    from eombench.robots.constraints import numerics
 
     numeric = robot.numeric() if robot.is_parametric else robot
-    N = numerics(numeric)
     methods = {}
     for m, d in derivations.items():
         graph = d.formed.backend.graph(d.formed.residuals)
@@ -189,9 +187,8 @@ def _multipliers(robot, derivations: dict, state) -> dict:
     for name in ENGINES:
         try:
             with get_engine(name)(numeric) as engine:
-                r = engine.constrained_dynamics(state.q, state.qd, state.tau)
-            engines[name] = {"status": "ok", "qdd": r.qdd, "lam": multipliers_from_reaction(N.J(state.q), r.reaction),
-                             "how": r.method}
+                qdd, lam, how = engine_dynamics(engine, [state])
+            engines[name] = {"status": "ok", "qdd": qdd[0], "lam": lam[0], "how": how}
         except ConstraintsUnsupported as error:
             engines[name] = {"status": "not applicable", "detail": str(error)}
         except Exception as error:  # noqa: BLE001 - an engine that is missing is shown as such

@@ -157,6 +157,12 @@ def row_labels(robot) -> list[str]:
     return labels
 
 
+def has_nonlinear_coupling(robot) -> bool:
+    """Does a coupling of degree two or more tie the coordinates (``f̈`` then has a curvature term
+    ``p''(q_i) q̇_i²``, which MuJoCo's joint equality leaves out)?"""
+    return any(isinstance(c, JointCoupling) and c.degree > 1 for c in robot.constraints)
+
+
 def row_count(robot) -> int:
     """``m``, the number of kept rows (multipliers)."""
     return sum(len(c.rows) for c in robot.constraints)
@@ -301,27 +307,31 @@ def _graph(robot, *, all_rows: bool):
     return dag.from_sympy(constraint_functions(robot, all_rows=all_rows))
 
 
+def _random_point(robot, rng) -> tuple[list[Fraction], dict]:
+    """A random rational point: one rational ``t`` per coordinate (``cos``/``sin`` of a revolute one on the
+    rational unit circle at ``t``, the coordinate itself — a polynomial coupling's bare ``q_i`` — at ``t``)
+    and the parameters within ±30 % of their defaults."""
+    ts = [Fraction(int(rng.integers(-40, 41)), int(rng.integers(7, 23))) for _ in robot.joints]
+    parameters = {sym: Fraction(float(default)).limit_denominator(1000) * Fraction(int(rng.integers(70, 131)), 100)
+                  for sym, default in robot.parameters.items()}
+    return ts, parameters
+
+
 def _exact_jacobian(graph, robot, rng) -> list[list]:
-    """``∂f/∂q`` in exact rational arithmetic at one random rational point (dual numbers on the graph):
-    ``cos``/``sin`` of each revolute coordinate on the rational unit circle, a bare coordinate (a polynomial
-    coupling's ``q_i²``) at an independent rational, parameters within ±30 % of their defaults."""
+    """``∂f/∂q`` in exact rational arithmetic at one :func:`_random_point` (dual numbers on the graph)."""
     from eombench.methods import dag
 
-    values, cos_sin = {}, {}
-    for k, j in enumerate(robot.joints):
-        t = Fraction(int(rng.integers(-40, 41)), int(rng.integers(7, 23)))
-        values[f"q{k + 1}"] = dag._rational(t.numerator, t.denominator)
-        if j.is_revolute:
-            cos_sin[f"q{k + 1}"] = dag.rational_angle(values[f"q{k + 1}"])
-    for sym, default in robot.parameters.items():
-        x = Fraction(float(default)).limit_denominator(1000) * Fraction(int(rng.integers(70, 131)), 100)
-        values[str(sym)] = dag._rational(x.numerator, x.denominator)
+    ts, parameters = _random_point(robot, rng)
+    values = {f"q{k + 1}": dag._rational(t.numerator, t.denominator) for k, t in enumerate(ts)}
+    cos_sin = {f"q{k + 1}": dag.rational_angle(values[f"q{k + 1}"]) for k, j in enumerate(robot.joints)
+               if j.is_revolute}
+    values.update({str(sym): dag._rational(x.numerator, x.denominator) for sym, x in parameters.items()})
     columns = []
     for beta in range(robot.dof):
         tangents = {f"q{k + 1}": dag._rational(int(k == beta)) for k in range(robot.dof)}
         columns.append([d for _, d in graph.evaluate(values, "exact", cos_sin=cos_sin, tangents=tangents)])
-    return [[Fraction(int(columns[b][r].numerator), int(columns[b][r].denominator)) if hasattr(columns[b][r], "numerator")
-             else Fraction(columns[b][r]) for b in range(robot.dof)] for r in range(len(graph.outputs))]
+    return [[Fraction(int(columns[b][r].numerator), int(columns[b][r].denominator)) for b in range(robot.dof)]
+            for r in range(len(graph.outputs))]
 
 
 ROUNDING_LEVEL = 1e-10
@@ -379,18 +389,14 @@ def _algebraic_rows(robot, rng) -> list[int]:
     """:func:`_greedy_rows` on a sympy Jacobian with algebraic entries (exact, slower)."""
     q = coordinate_symbols(robot.dof)
     J = sp.Matrix(constraint_functions(robot, q, all_rows=True)).jacobian(q)
-    subs = {}
-    for k, (j, qk) in enumerate(zip(robot.joints, q)):
-        t = Fraction(int(rng.integers(-40, 41)), int(rng.integers(7, 23)))
+    ts, parameters = _random_point(robot, rng)
+    trig = {}
+    for j, qk, t in zip(robot.joints, q, ts):
         if j.is_revolute:
-            subs[sp.cos(qk)] = sp.Rational((1 - t * t) / (1 + t * t))
-            subs[sp.sin(qk)] = sp.Rational(2 * t / (1 + t * t))
-        subs[qk] = sp.Rational(t)
-    for sym, default in robot.parameters.items():
-        subs[sym] = sp.Rational(Fraction(float(default)).limit_denominator(1000) *
-                                Fraction(int(rng.integers(70, 131)), 100))
-    trig = {k: v for k, v in subs.items() if isinstance(k, (sp.cos, sp.sin))}
-    Jp = J.xreplace(trig).xreplace({k: v for k, v in subs.items() if k not in trig})
+            trig[sp.cos(qk)] = sp.Rational((1 - t * t) / (1 + t * t))
+            trig[sp.sin(qk)] = sp.Rational(2 * t / (1 + t * t))
+    rest = {**{qk: sp.Rational(t) for qk, t in zip(q, ts)}, **{sym: sp.Rational(x) for sym, x in parameters.items()}}
+    Jp = J.xreplace(trig).xreplace(rest)
     if Jp.free_symbols:
         raise ModelError("the constraint Jacobian still depends on the coordinates at a rational point (a "
                          "coordinate enters otherwise than through sin, cos and polynomials)",
@@ -574,5 +580,5 @@ def _numerics(robot, parameters: tuple) -> ConstraintNumerics:
 
 
 __all__ = ["Constraint", "ConstraintNumerics", "JointCoupling", "KINDS", "LoopClosure", "Weld", "assemble",
-           "check_structure", "constraint_functions", "coordinate_symbols", "independent_rows", "link_placements",
+           "check_structure", "constraint_functions", "coordinate_symbols", "has_nonlinear_coupling", "independent_rows", "link_placements",
            "numerics", "prepare", "row_count", "row_labels", "vee_skew"]
