@@ -123,19 +123,12 @@ _OPERATORS = {"+", "-", "*", "/", "**", "^", "(", ")", ","}
 
 
 @dataclass(frozen=True)
-class _Row:
-    """One parsed DH row (values as given: DH link frame of the convention)."""
+class _Row(DHRow):
+    """One parsed DH row: the table's columns as given (:class:`DHRow`, DH link frame of the convention),
+    and where it sits in the file and the tree."""
 
     label: str
     name: str
-    type: str
-    a: Scalar
-    alpha: Scalar
-    d: Scalar
-    theta: Scalar
-    mass: Scalar
-    com: Vec3
-    inertia: Mat3
     lower: float | None
     upper: float | None
     parent: str | None = None

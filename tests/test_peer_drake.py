@@ -16,20 +16,16 @@ from eombench.benchmarks import reduction
 from eombench.benchmarks.peers import PEERS, get_peer
 from eombench.benchmarks.peers.drake import DrakeSymbolic, _cell_identity, to_sympy
 from eombench.methods import dag
-from eombench.methods.registry import get_method
 from eombench.robots.catalogue import get_robot
 
 from handmade_robots import branching_tree
+from peer_checks import relative_differences
 
 
 def _relative_differences(formed, robot) -> dict[str, float]:
-    """max |x − y| / max |y| of a, Γ, Q against newton_euler's (every structure check must pass)."""
+    """a, Γ, Q against newton_euler's (:func:`peer_checks.relative_differences`) at seeded states."""
     q = np.random.default_rng(7).uniform(-2.5, 2.5, (3, robot.dof))
-    x, checks = reduction.float_reduction(formed, q)
-    assert all(c.ok for c in checks), [(c.name, c.detail) for c in checks if not c.ok]
-    y, _ = reduction.float_reduction(get_method("newton_euler").form(robot, "sympy"), q)
-    return {k: float(np.abs(getattr(x, k) - getattr(y, k)).max() / max(1e-300, np.abs(getattr(y, k)).max()))
-            for k in ("a", "gamma", "Q")}
+    return relative_differences(*reduction.float_reduction(formed, q), q, robot)
 
 
 def test_the_peer_is_registered():

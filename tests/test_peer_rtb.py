@@ -20,6 +20,7 @@ from eombench.benchmarks.peers.rtb import RtbPeer  # noqa: E402
 from eombench.methods.registry import get_method  # noqa: E402
 from eombench.robots.catalogue import get_robot  # noqa: E402
 from eombench.robots.dh import from_dh  # noqa: E402
+from peer_checks import relative_differences  # noqa: E402
 
 DATA = Path(__file__).resolve().parents[1] / "robots" / "data"
 DH_ROBOTS = {"scara": "scara", "stanford": "stanford", "puma560_dh": str(DATA / "puma560_dh.yaml")}
@@ -32,12 +33,9 @@ def _canonical(formed, robot):
 
 
 def _relative_differences(formed, robot) -> dict[str, float]:
-    """max |x − y| / max |y| of a, Γ, Q against newton_euler's (every structure check must pass)."""
+    """a, Γ, Q against newton_euler's (:func:`peer_checks.relative_differences`) at the states of :func:`_canonical`."""
     x, checks, q = _canonical(formed, robot)
-    assert all(c.ok for c in checks), [(c.name, c.detail) for c in checks if not c.ok]
-    y, _ = reduction.float_reduction(get_method("newton_euler").form(robot, "sympy"), q)
-    return {k: float(np.abs(getattr(x, k) - getattr(y, k)).max() / max(1e-300, np.abs(getattr(y, k)).max()))
-            for k in ("a", "gamma", "Q")}
+    return relative_differences(x, checks, q, robot)
 
 
 def test_the_peer_is_registered():
