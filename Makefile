@@ -31,7 +31,9 @@ demo: setup
 	@echo
 	@echo "open demo/demo.html (the four methods, one form (10.9)) and report/index.html (the comparison report)"
 
+# the Pinocchio C++ timing program of `eombench evaluate` (built once per machine, ~2 min, then cached)
 test: setup
+	-@$(BIN)/python -m eombench.benchmarks.codegen.pinocchio_cpp
 	$(BIN)/python -m pytest -n 2
 
 test-slow: setup

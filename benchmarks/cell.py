@@ -469,6 +469,17 @@ def _run_cell(spec: dict) -> dict:
     return result
 
 
+def _run_evaluation(spec: dict) -> dict:
+    """An ``eombench evaluate`` cell (:mod:`eombench.benchmarks.evaluate`): formation, then code, check, timing."""
+    from .evaluate import check_and_time, form_evaluation
+
+    _emit(PHASE_MARKER, {"phase": "formation"})
+    robot, formed, terms, out = form_evaluation(spec)
+    out["peak_rss_mb"] = _peak_rss_mb()
+    _emit(PHASE_MARKER, {"phase": "check", "formed": out})
+    return {**out, **check_and_time(spec, robot, formed, terms)}
+
+
 def main() -> int:
     _set_parent_death_signal()
     spec = json.loads(sys.stdin.read())
@@ -479,9 +490,17 @@ def main() -> int:
         if spec.get("kind") == "reference":
             result = run_reference(spec)
             result["status"] = "ok"
+        elif spec.get("kind") == "evaluate-pinocchio":
+            from .evaluate import run_pinocchio
+
+            _emit(PHASE_MARKER, {"phase": "formation"})
+            result = {**run_pinocchio(spec), "status": "ok"}
+        elif spec.get("kind") == "evaluate":
+            result = _run_evaluation(spec)
         else:
             result = _run_cell(spec)
-        result["source_hash"] = source_hash(spec["method"])
+        if spec.get("kind") != "evaluate-pinocchio":
+            result["source_hash"] = source_hash(spec["method"])
     except MemoryError:
         result = {"status": "memory", "error": "MemoryError in the cell"}
     except Exception as error:  # noqa: BLE001 - the cell's error is its result

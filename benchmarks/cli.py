@@ -35,7 +35,7 @@ from rich.table import Table
 from eombench.robots.model import ModelError
 
 VERB_MODULES: tuple[str, ...] = ("eombench.benchmarks.cli_methods", "eombench.benchmarks.cli_bench",
-                                 "eombench.reports.cli_reports")
+                                 "eombench.benchmarks.cli_codegen", "eombench.reports.cli_reports")
 """Modules that add verbs to :data:`app` when imported (e.g. ``"eombench.benchmarks.cli_methods"``)."""
 
 
@@ -307,4 +307,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    # the verb modules add their commands to the app of the imported module, not to this __main__'s
+    from eombench.benchmarks.cli import main as _main
+
+    sys.exit(_main())

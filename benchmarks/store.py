@@ -57,9 +57,11 @@ def _clean(value):
 class Store:
     """The rows of one output folder; open it with ``with Store(folder) as store``."""
 
-    def __init__(self, folder: str | os.PathLike):
+    def __init__(self, folder: str | os.PathLike, filename: str = FILENAME, key=cell_key):
         self.folder = Path(folder)
-        self.path = self.folder / FILENAME
+        self.filename = filename
+        self.path = self.folder / filename
+        self.key = key
         self._lock = None
 
     def __enter__(self) -> "Store":
@@ -72,7 +74,7 @@ class Store:
                              "give a writable folder") from None
         if not os.access(self.folder, os.W_OK | os.X_OK):
             raise StoreError(f"--out {self.folder}: the folder is not writable; give a writable folder")
-        self._lock = open(self.folder / ".lock", "w")
+        self._lock = open(self.folder / f".{self.filename}.lock", "w")
         try:
             fcntl.flock(self._lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -102,7 +104,7 @@ class Store:
 
     def done(self) -> dict[tuple, dict]:
         """The newest row of every cell in the store."""
-        return {cell_key(r): r for r in self.rows()}
+        return {self.key(r): r for r in self.rows()}
 
     def append(self, row: dict) -> None:
         """Add one row, atomically (see the module docstring)."""
@@ -110,7 +112,7 @@ class Store:
         old = self.path.read_bytes() if self.path.exists() else b""
         if old and not old.endswith(b"\n"):
             old += b"\n"
-        tmp = self.folder / f".{FILENAME}.{os.getpid()}.tmp"
+        tmp = self.folder / f".{self.filename}.{os.getpid()}.tmp"
         with open(tmp, "wb") as f:
             f.write(old + line.encode("utf-8"))
             f.flush()
@@ -123,13 +125,13 @@ class Store:
             os.close(directory)
 
 
-def load(path: str | os.PathLike):
+def load(path: str | os.PathLike, filename: str = FILENAME):
     """The store at ``path`` (a ``results.jsonl`` file or its folder) as a pandas DataFrame."""
     import pandas as pd
 
     path = Path(path)
     if path.is_dir():
-        path = path / FILENAME
+        path = path / filename
     return pd.read_json(path, lines=True)
 
 

@@ -80,14 +80,19 @@ _SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "casadi_rows.
 _COMPILED: list = []       # [function or None] once tried
 
 
+def cache_dir() -> str:
+    """Where eombench keeps what it builds once per machine (``$EOMBENCH_CACHE``, else
+    ``$XDG_CACHE_HOME/eombench``, else ``~/.cache/eombench``)."""
+    return os.environ.get("EOMBENCH_CACHE") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "eombench")
+
+
 def _library_path(ca) -> str:
     """Where the compiled reader of this casadi is kept (one per source and casadi build)."""
     home = os.path.dirname(os.path.abspath(ca.__file__))
     with open(_SOURCE, "rb") as f:
         digest = hashlib.sha256(f.read() + home.encode() + ca.__version__.encode()).hexdigest()[:16]
-    cache = os.environ.get("EOMBENCH_CACHE") or os.path.join(
-        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "eombench")
-    return os.path.join(cache, f"casadi_rows-{digest}.so")
+    return os.path.join(cache_dir(), f"casadi_rows-{digest}.so")
 
 
 def build(ca=None, *, quiet: bool = True) -> str | None:

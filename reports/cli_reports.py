@@ -22,8 +22,8 @@ def _formats(text: str) -> list[str]:
 @app.command("report")
 def report_command(
     stores: Annotated[list[str] | None, typer.Argument(metavar="[STORE]...", show_default=False,
-                                                       help="Result folders (or their results.jsonl); "
-                                                            "default: results")] = None,
+                                                       help="Result folders (or their results.jsonl or "
+                                                            "evaluation.jsonl); default: results")] = None,
     out: Annotated[str, typer.Option("--out", metavar="DIR", help="Folder for the report.")] = "report",
     formats: Annotated[str, typer.Option("--format", metavar="LIST",
                                          help="Some of html, md, pdf (pdf: the figures).")] = "html,md",

@@ -17,6 +17,10 @@ counting (rows that lack it get ``"ok"``/``"failed"`` from ``equivalent``, or
 store copied while it was written) is reported in ``frame.attrs["problems"]``
 and skipped; the rest is still read.  A store that is missing or empty, or
 written by a newer schema than this eombench reads, is an error that says so.
+A folder may also hold (or only hold) the store of ``eombench evaluate``,
+``evaluation.jsonl`` (or it may be given itself): its path is listed in
+``frame.attrs["evaluation"]`` for the report's evaluation section
+(:mod:`~eombench.reports.evaluation`); a folder with neither store is the error above.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ from typing import Iterable
 from eombench.benchmarks.cli import CommandLineError
 from eombench.benchmarks.bench import CELL_COLUMNS
 from eombench.benchmarks.cell import TARGETS  # noqa: F401 - re-exported for the report
+from eombench.benchmarks.evaluate import FILENAME as EVALUATION_FILENAME
 from eombench.benchmarks.store import FILENAME, KEY, SCHEMA_VERSION
 from eombench.methods.dag import OPERATION_KINDS
 
@@ -54,7 +59,8 @@ def _store_file(path: str | os.PathLike) -> Path:
         path = path / FILENAME
     if not path.exists():
         raise ResultsError(f"{path}: no such results store; give a folder written by 'eombench bench' or "
-                           "'eombench scale' (it holds results.jsonl), or the file itself")
+                           "'eombench scale' (it holds results.jsonl) or by 'eombench evaluate' "
+                           f"({EVALUATION_FILENAME}), or the file itself")
     return path
 
 
@@ -87,18 +93,31 @@ def read_rows(path: str | os.PathLike) -> tuple[list[dict], list[str]]:
     return rows, problems
 
 
+def _evaluation_store(path: str | os.PathLike) -> Path | None:
+    """The store of ``eombench evaluate`` at ``path`` (the folder's, or the file itself), if there is one."""
+    path = Path(path)
+    store = path / EVALUATION_FILENAME if path.is_dir() else path
+    return store if store.name == EVALUATION_FILENAME and store.is_file() else None
+
+
 def load_results(paths: Iterable[str | os.PathLike] | str | os.PathLike):
     """All rows of the stores at ``paths`` as a DataFrame (see the module docstring)."""
     import pandas as pd
 
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
-    rows, problems = [], []
+    rows, problems, evaluations = [], [], []
     for path in paths:
+        evaluation = _evaluation_store(path)
+        if evaluation is not None:
+            evaluations.append(str(evaluation))
+            if evaluation == Path(path) or not (Path(path) / FILENAME).exists():
+                continue                               # an evaluation alone: no formation rows to read
         more, trouble = read_rows(path)
         rows += more
         problems += trouble
-    frame = pd.DataFrame(rows)
+    # an evaluation alone still makes a report: the formation's sections then have no rows
+    frame = pd.DataFrame(rows) if rows else pd.DataFrame(columns=[*KEY, "dof", "status", "store"])
     for column in NUMERIC_COLUMNS:
         if column not in frame:
             frame[column] = float("nan")
@@ -113,6 +132,7 @@ def load_results(paths: Iterable[str | os.PathLike] | str | os.PathLike):
     newest = frame.groupby(list(CELL_KEY), dropna=False).cumcount(ascending=False) == 0
     frame["current"] = newest.values
     frame.attrs["problems"] = problems
+    frame.attrs["evaluation"] = evaluations
     return frame
 
 

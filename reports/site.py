@@ -17,7 +17,10 @@ against N with the fitted exponents and their confidence intervals; for the
 the published counts (:mod:`~eombench.reports.literature`, with its "Reference
 lines:" note and the table of counts for n = 6); what failed, by cell; older
 rows that a newer run replaced.  A cell that formed but whose check ran out is
-"check timeout", never a formation timeout.
+"check timeout", never a formation timeout.  When a store holds the rows of
+``eombench evaluate``, the section of :mod:`~eombench.reports.evaluation` (what
+the formed equations cost to evaluate, beside Pinocchio) follows, and its runs
+join the table of runs.
 """
 
 from __future__ import annotations
@@ -57,6 +60,7 @@ class Report:
     robots: list[dict] = field(default_factory=list)      # {name, dof, table (list of dict), figures}
     growth: dict | None = None                            # {table, figures}
     tau: dict | None = None                               # {table, literature, note, figures}
+    evaluation: dict | None = None                        # {intro, robots, figures, ratios, chains_unfinished}
     failures: list[str] = field(default_factory=list)
     superseded: list[dict] = field(default_factory=list)
 
@@ -301,6 +305,10 @@ def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
         report.tau = {
             "table": _tau_table(tau), "literature": literature.table(), "note": literature.note(),
             "figures": [Figure("tau_operations", TAU_TITLE, plots.tau_operations_against_dof(tau))]}
+    measured = evaluation.load(frame.attrs.get("evaluation", []))
+    report.evaluation = evaluation.build(measured)
+    if report.evaluation:
+        report.runs += _runs(evaluation.cells(measured))
     for r in now.itertuples():
         where = f"{r.robot} · {r.method} · {r.backend} · #{r.repetition}" + (" · τ" if r.target == "tau" else "")
         if r.status == "error":
@@ -317,7 +325,8 @@ def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
 
 def _figures(report: Report) -> list[Figure]:
     out = [f for robot in report.robots for f in robot["figures"]]
-    return out + (report.growth["figures"] if report.growth else []) + (report.tau["figures"] if report.tau else [])
+    return (out + (report.growth["figures"] if report.growth else []) + (report.tau["figures"] if report.tau else [])
+            + (report.evaluation["figures"] if report.evaluation else []))
 
 
 def _render_png(report: Report) -> None:
@@ -417,6 +426,8 @@ def to_html(report: Report) -> str:
         parts.append(f"<p class='muted reference'>{html.escape(report.tau['note'])}</p>")
         parts.append("<h3>Published counts for a general n-link arm (Hollerbach 1980)</h3>"
                      + _html_table(report.tau["literature"], numeric=NUMERIC))
+    if report.evaluation:
+        parts.append(evaluation.to_html(report.evaluation))
     if report.superseded:
         parts.append(f"<h2>Older results</h2><details><summary>{len(report.superseded)} rows replaced by a newer "
                      "run of the same cell</summary>" + _html_table(report.superseded) + "</details>")
@@ -464,6 +475,8 @@ def to_markdown(report: Report) -> str:
         parts.append(report.tau["note"] + "\n")
         parts.append("### Published counts for a general n-link arm (Hollerbach 1980)\n\n"
                      + _md_table(report.tau["literature"]))
+    if report.evaluation:
+        parts.append(evaluation.to_markdown(report.evaluation))
     return "\n".join(parts)
 
 
@@ -473,7 +486,7 @@ def write_report(frame, out: str | Path, formats=("html", "md"), stores: list[st
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if stores is None:
-        stores = sorted(set(frame["store"])) if "store" in frame else []
+        stores = sorted({*(frame["store"] if "store" in frame else ()), *frame.attrs.get("evaluation", [])})
     report = build(frame, stores, tol)
     _render_png(report)
     written: dict[str, Path] = {}
@@ -498,3 +511,6 @@ def write_report(frame, out: str | Path, formats=("html", "md"), stores: list[st
 
 
 __all__ = ["FORMATS", "Report", "build", "to_html", "to_markdown", "write_report"]
+
+# last: the evaluation section builds on this module's figures and tables (it imports them from here)
+from . import evaluation  # noqa: E402

@@ -92,7 +92,7 @@ def test_a_cell_formed_by_other_code_is_run_again(small_run, tmp_path):
 
     out, _ = small_run
     copy = tmp_path / "copy"
-    shutil.copytree(out, copy, ignore=shutil.ignore_patterns(".lock"))
+    shutil.copytree(out, copy, ignore=shutil.ignore_patterns("*.lock"))
     rows = [json.loads(line) for line in (copy / "results.jsonl").read_text().splitlines()]
     assert len({r["source_hash"] for r in rows if r["method"] == "newton_euler"}) == 1
     stale = next(i for i, r in enumerate(rows)       # repetition 1: the one row of its cell (--force adds #0)

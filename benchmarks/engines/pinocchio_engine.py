@@ -68,6 +68,12 @@ class PinocchioEngine(ReferenceEngine):
     def _coriolis_matrix(self, q, qd):
         return pin.computeCoriolisMatrix(self.model, self.data, q, qd).copy()
 
+    def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
+        """``τ = M q̈ + C q̇ + g`` by ``pin.rnea`` (robot order)."""
+        tau = pin.rnea(self.model, self.data, self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"),
+                       self._to_engine_order(qdd, "qdd"))
+        return self._to_robot_order(tau)
+
     # -- constraints (10.40) ---------------------------------------------------
     def _joint_id(self, link: int) -> int:
         return 0 if link == 0 else self.model.getJointId(self.robot.joints[link - 1].name)

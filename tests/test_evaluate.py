@@ -1,0 +1,116 @@
+"""``eombench evaluate``: generated code timed beside Pinocchio, rows in a durable store."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pandas as pd
+import pytest
+
+from eombench.benchmarks.codegen import FUNCTIONS
+from eombench.benchmarks.evaluate import FILENAME, check_and_time, load_frame
+
+STATES = 300
+
+
+def eombench(*args, timeout=900):
+    return subprocess.run([sys.executable, "-m", "eombench.benchmarks.cli", *args], capture_output=True, text=True,
+                          timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("evaluation")
+    done = eombench("evaluate", "--robots", "planar_2r", "--methods", "newton_euler", "--backends", "sympy,casadi",
+                    "--states", str(STATES), "--budget", "0.01", "--out", str(out))
+    return out, done
+
+
+def test_every_function_and_build_has_a_checked_timed_row(run):
+    out, done = run
+    assert done.returncode == 0, done.stderr
+    frame = load_frame(out)
+    mine = frame[frame["method"] == "newton_euler"]
+    assert len(mine) == 2 * len(FUNCTIONS) * 3
+    assert set(mine["build"]) == {"O2", "O3-native", "numpy"} and set(mine["status"]) == {"ok"}
+    assert (mine["check_max_rel"] <= 1e-12).all()
+    assert (mine["batch_states"] == STATES).all() and (mine["batch_us"] > 0).all() and (mine["repeats"] >= 3).all()
+    assert (mine["ops_after_cse"] > 0).all()
+    c = mine[mine["build"] != "numpy"]
+    assert (c["compile_s"] > 0).all() and (c["object_bytes"] > 0).all() and (c["loop_overhead_us"] > 0).all()
+
+
+def test_pinocchio_is_timed_in_cpp_and_python_and_the_ratio_is_to_its_cpp_time(run):
+    out, _ = run
+    frame = load_frame(out)
+    pin = frame[frame["method"] == "pinocchio"]
+    assert set(zip(pin["backend"], pin["build"])) == {("c++", "O3-native"), ("python", "python")}
+    assert set(pin["pinocchio_function"]) == {"rnea", "crba", "computeCoriolisMatrix", "computeGeneralizedGravity"}
+    cpp = pin[pin["backend"] == "c++"].set_index("function")["batch_us"]
+    mine = frame[frame["method"] == "newton_euler"]
+    for _, row in mine.iterrows():
+        assert row["pinocchio_us"] == cpp[row["function"]]
+        assert row["ratio"] == pytest.approx(row["batch_us"] / cpp[row["function"]], rel=1e-12)
+
+
+def test_the_summary_names_pinocchio_and_the_cells(run):
+    _, done = run
+    assert "Pinocchio" in done.stdout and "newton_euler" in done.stdout and "×" in done.stdout
+
+
+def test_a_rerun_runs_only_what_is_missing(run):
+    out, _ = run
+    before = (out / FILENAME).read_text()
+    done = eombench("evaluate", "--robots", "planar_2r", "--methods", "newton_euler", "--backends", "sympy,casadi",
+                    "--states", str(STATES), "--budget", "0.01", "--out", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "resuming: 2 of 2 cells" in done.stderr
+    assert (out / FILENAME).read_text() == before
+
+
+def test_the_generated_code_is_kept_beside_the_store(run):
+    out, _ = run
+    assert (out / "code" / "planar_2r" / "newton_euler-casadi" / "planar_2r.c").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (("--robots", "nosuch"), "nosuch"),
+    (("--methods", "lagrang"), "--methods: unknown name 'lagrang'"),
+    (("--backends", "maxima"), "--backends: unknown name 'maxima'"),
+    (("--states", "0"), "--states must be at least 1"),
+    (("--budget", "-1"), "--budget must be a positive number"),
+])
+def test_bad_input_is_refused_before_any_work(tmp_path, args, message):
+    done = eombench("evaluate", *args, "--out", str(tmp_path / "out"))
+    assert done.returncode == 2 and message in done.stderr and done.stderr.count("\n") == 1
+    assert not (tmp_path / "out").exists()
+
+
+def test_code_that_differs_from_pinocchio_fails_the_cell_and_names_the_function(tmp_path):
+    """A method with the sign of one gravity term flipped is still form (10.9): only Pinocchio can tell."""
+    from eombench.benchmarks.codegen import evaluation_terms
+    from eombench.robots.catalogue import get_robot
+
+    from plugins.wrong_methods import FlippedGravity
+
+    robot = get_robot("planar_2r").numeric()
+    formed = FlippedGravity().form(robot, "casadi")
+    spec = {"folder": str(tmp_path), "robot": "planar_2r", "method": "flipped_gravity", "backend": "casadi",
+            "states": 50, "budget_s": 0.01}
+    result = check_and_time(spec, robot, formed, evaluation_terms(formed))
+    assert result["status"] == "failed"
+    assert "differs from Pinocchio" in result["check"]
+    assert result["check"].split(": ")[1].split()[0] in ("inverse_dynamics", "gravity")
+    assert "rows" not in result
+
+
+def test_json_output_is_json(run):
+    out, _ = run
+    done = eombench("evaluate", "--robots", "planar_2r", "--methods", "newton_euler", "--backends", "casadi",
+                    "--states", str(STATES), "--out", str(out), "--json")
+    assert done.returncode == 0, done.stderr
+    data = json.loads(done.stdout)
+    best = pd.DataFrame(data["best"])
+    assert set(best["function"]) == set(FUNCTIONS) and data["failures"] == []
