@@ -285,9 +285,13 @@ class EvalRunner:
         base.update(result.get("environment") or {})
         if result.get("status") != "ok" or not result.get("rows"):
             status = result.get("status") if result.get("status") not in (None, "ok") else "error"
+            message = result.get("check") or result.get("error") or result.get("check_error") or "no timings"
             if result.get("check_status") in ("timeout", "memory"):
                 status = result["check_status"]
-            message = result.get("check") or result.get("error") or result.get("check_error") or "no timings"
+                limit = (f"the time limit of {self.plan.check_timeout:g} s (--check-timeout)" if status == "timeout"
+                         else f"the memory limit of {self.plan.memory_mb:g} MB")
+                message = (f"the code, its compiles, check and timing ran past {limit}; the formation had "
+                           f"finished in {result.get('formation_s', float('nan')):.3g} s")
             return [self._write({**base, "function": "*", "build": "*", "status": status, "error": message})]
         rows = []
         for part in result["rows"]:

@@ -114,3 +114,14 @@ def test_json_output_is_json(run):
     data = json.loads(done.stdout)
     best = pd.DataFrame(data["best"])
     assert set(best["function"]) == set(FUNCTIONS) and data["failures"] == []
+
+
+def test_a_cell_past_its_check_timeout_is_a_row_that_says_so_and_the_run_goes_on(tmp_path):
+    done = eombench("evaluate", "--robots", "planar_2r", "--methods", "lagrange", "--backends", "sympy",
+                    "--states", "50", "--budget", "0.01", "--check-timeout", "0.2", "--out", str(tmp_path))
+    assert done.returncode == 0, done.stderr             # a limit is a result, not a failure
+    frame = load_frame(tmp_path)
+    (row,) = frame[frame["method"] == "lagrange"].to_dict(orient="records")
+    assert (row["status"], row["function"], row["build"]) == ("timeout", "*", "*")
+    assert "--check-timeout" in row["error"] and "the formation had finished" in row["error"]
+    assert set(frame[frame["method"] == "pinocchio"]["status"]) == {"ok"}
