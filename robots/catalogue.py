@@ -247,6 +247,9 @@ def get_robot(spec: str) -> Robot:
         return random_chain(*_parse_chain(spec))
     if spec.lower().endswith(ROBOT_FILE_SUFFIXES) or os.path.sep in spec or "/" in spec:
         path = Path(spec).expanduser()
+        if path.exists() and not path.is_file():
+            raise ModelError("exists but is not a robot file (eombench reads .urdf, .xml (MJCF), .yaml, .yml and "
+                             ".toml files)", source=spec)
         if not path.is_file():
             raise ModelError("no such robot file", source=spec)
         if path.suffix.lower() not in ROBOT_FILE_SUFFIXES:

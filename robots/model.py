@@ -506,23 +506,30 @@ def merge_fixed_joints_with_placements(links: Sequence[Link], joints: Sequence[J
     new_links: list[tuple[int, list[tuple[Link, Mat3, Vec3]]]] = []
     new_joints: list[tuple[Joint, int, Mat3, Vec3]] = []  # joint, new parent index, placement of old parent in carrier
 
-    def visit(old_link: int, carrier: int, R: Mat3, p: Vec3) -> None:
-        new_links[carrier][1].append((links[old_link], R, p))
-        placements[old_link] = (carrier, R, p)
-        for j in children.get(old_link, []):
-            # Placement of the joint frame in the carrier frame.
-            Rj = _matmul(R, j.origin_rotation)
-            pj = _add(p, _matvec(R, j.origin_xyz))
-            if j.type == FIXED:
-                visit(j.child, carrier, Rj, pj)
-            else:
-                new_links.append((j.child, []))
-                new_index = len(new_links) - 1
-                new_joints.append((replace(j, origin_rotation=Rj, origin_xyz=pj), carrier, new_index))
-                visit(j.child, new_index, IDENTITY3, ZERO3)
-
+    # Depth first, children in their order, with an explicit stack instead of recursion: a chain of
+    # thousands of fixed joints (sensor frames) is as deep as it is long.  A task is a link to place in
+    # its carrier, or a joint to follow from its parent's placement.
     new_links.append((0, []))
-    visit(0, 0, IDENTITY3, ZERO3)
+    stack: list[tuple] = [("link", 0, 0, IDENTITY3, ZERO3)]
+    while stack:
+        task = stack.pop()
+        if task[0] == "link":
+            _, old_link, carrier, R, p = task
+            new_links[carrier][1].append((links[old_link], R, p))
+            placements[old_link] = (carrier, R, p)
+            stack.extend(("joint", j, carrier, R, p) for j in reversed(children.get(old_link, [])))
+            continue
+        _, j, carrier, R, p = task
+        # Placement of the joint frame in the carrier frame.
+        Rj = _matmul(R, j.origin_rotation)
+        pj = _add(p, _matvec(R, j.origin_xyz))
+        if j.type == FIXED:
+            stack.append(("link", j.child, carrier, Rj, pj))
+        else:
+            new_links.append((j.child, []))
+            new_index = len(new_links) - 1
+            new_joints.append((replace(j, origin_rotation=Rj, origin_xyz=pj), carrier, new_index))
+            stack.append(("link", j.child, new_index, IDENTITY3, ZERO3))
 
     out_links = []
     for old_index, parts in new_links:

@@ -290,3 +290,33 @@ def test_exported_rpy_reproduces_the_rotation_near_gimbal_lock(pitch):
     roll, pitch_again, yaw = rpy_from_rotation(R)
     assert abs(pitch_again) <= math.pi / 2
     np.testing.assert_allclose(rotation_rpy(roll, pitch_again, yaw), R, rtol=0, atol=1e-15)
+
+
+def test_thousands_of_fixed_joints_above_one_hinge_load_without_recursion(tmp_path):
+    """Sensor frames pile up as fixed joints: 3,000 of them in a row used to end in a RecursionError."""
+    from eombench.robots.catalogue import get_robot
+
+    count = 3000
+    inertial = ('<inertial><mass value="0.01"/><origin xyz="0 0 0.001"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" '
+                'ixy="0" ixz="0" iyz="0"/></inertial>')
+    links = ['<link name="base"/>'] + [f'<link name="f{k}">{inertial}</link>' for k in range(count)]
+    links.append('<link name="arm"><inertial><mass value="1"/><origin xyz="0.1 0 0"/><inertia ixx="0.01" '
+                 'iyy="0.01" izz="0.01" ixy="0" ixz="0" iyz="0"/></inertial></link>')
+    joints = [f'<joint name="j{k}" type="fixed"><parent link="{"base" if k == 0 else f"f{k - 1}"}"/>'
+              f'<child link="f{k}"/><origin xyz="0 0 0.001"/></joint>' for k in range(count)]
+    joints.append(f'<joint name="hinge" type="revolute"><parent link="f{count - 1}"/><child link="arm"/>'
+                  '<origin xyz="0 0 0.001"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>')
+    path = tmp_path / "deep.urdf"
+    path.write_text('<robot name="deep">' + "".join(links + joints) + "</robot>")
+    robot = get_robot(str(path))
+    assert robot.dof == 1
+    assert robot.links[0].mass == pytest.approx(0.01 * count)           # the frames' masses, merged into the base
+    assert robot.joints[0].origin_xyz[2] == pytest.approx(0.001 * (count + 1))
+
+
+def test_a_path_that_exists_but_is_not_a_robot_file_says_so():
+    from eombench.robots.catalogue import get_robot
+    from eombench.robots.model import ModelError
+
+    with pytest.raises(ModelError, match="exists but is not a robot file"):
+        get_robot("/dev/null")
