@@ -438,6 +438,11 @@ def scale_command(
     if family != "chain":
         raise CommandLineError(f"--family {family!r} is not known; known: chain")
     sizes = parse_sizes(n)
+    from eombench.robots.chains import MAX_CHAIN_DOF
+
+    if sizes[-1] > MAX_CHAIN_DOF:                  # refused before any cell or reference is formed
+        raise CommandLineError(f"--n {n!r}: N = {sizes[-1]} is out of range for the chain family; "
+                               f"give sizes with 1 <= N <= {MAX_CHAIN_DOF}")
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout)
     plan = scale_plan(family, sizes, _methods(methods), _backends(backends), repeat, _target(target),
                       timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)

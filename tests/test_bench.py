@@ -344,3 +344,12 @@ def test_parse_sizes():
     assert parse_sizes("1..5") == [1, 2, 3, 4, 5]
     assert parse_sizes("2..10:4,3") == [2, 3, 6, 10]
     assert parse_sizes(" 7 ") == [7]
+
+
+def test_scale_refuses_sizes_out_of_range_before_any_work(tmp_path):
+    out = tmp_path / "out"
+    result = eombench("scale", "--n", "1000..1001", "--methods", "newton_euler", "--backends", "casadi",
+                      "--out", str(out), timeout=60)
+    assert result.returncode == 2 and result.stderr.count("\n") == 1
+    assert "N = 1001 is out of range" in result.stderr and "1 <= N <= 1000" in result.stderr
+    assert not out.exists()
