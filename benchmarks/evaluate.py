@@ -177,13 +177,12 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
     generate_s = c_code.seconds + py_code.seconds
     build.write(c_code, folder)
     build.write(py_code, folder)
-    builds = timing.compile_builds(folder / f"{c_code.prefix}.c", c_code.prefix, folder,
-                                   timeout=spec.get("compile_timeout"))
-    reference = build.pinocchio_values(robot, _check_states(robot))
+    builds = timing.compile_builds(folder / f"{c_code.prefix}.c", c_code.prefix, folder)
+    module = build.load_python(folder / f"{c_code.prefix}.py")
+    reference = build.check_reference(robot)
     checks = {name: build.check(robot, build.Library(b_.library, c_code.prefix), reference=reference)
               for name, b_ in builds.items()}
-    checks["numpy"] = build.check(robot, build.python_evaluator(build.load_python(folder / f"{c_code.prefix}.py")),
-                                  reference=reference)
+    checks["numpy"] = build.check(robot, build.python_evaluator(module), reference=reference)
     bad = [f"{name}: {failure}" for name, result in checks.items() for failure in result.failures()]
     common = {"generate_s": generate_s, "printer": c_code.printer, "code_folder": str(folder)}
     if bad:
@@ -192,8 +191,7 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
     timing.write_states(states_path, q, qd, qdd)
     with _TimingLock(Path(spec["folder"])):
         timed = {name: timing.time_c(b_, states_path, spec["budget_s"]) for name, b_ in builds.items()}
-        timed["numpy"] = timing.time_numpy(build.load_python(folder / f"{c_code.prefix}.py"), q, qd, qdd,
-                                           spec["budget_s"])
+        timed["numpy"] = timing.time_numpy(module, q, qd, qdd, spec["budget_s"])
     states_path.unlink()
     rows = []
     for build_name, result in timed.items():
@@ -209,13 +207,6 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
                 "ops_after_cse": ops[name], "check_max_rel": checks[build_name].differences[name],
             })
     return {"status": "ok", "rows": rows, **common, "check_s": time.perf_counter() - start}
-
-
-def _check_states(robot):
-    from .codegen.build import CHECK_SEED, CHECK_STATES
-    from .states import random_states
-
-    return random_states(robot, CHECK_STATES, CHECK_SEED)
 
 
 # ---------------------------------------------------------------------------

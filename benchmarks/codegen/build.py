@@ -164,13 +164,24 @@ def generated_values(evaluate, states) -> dict[str, np.ndarray]:
     return out
 
 
-def check(robot, evaluate, *, states: int = CHECK_STATES, seed: int = CHECK_SEED, tol: float = CHECK_TOL,
-          reference: dict | None = None) -> CheckResult:
-    """Compare ``evaluate(name, q, …)`` (a :class:`Library` or :func:`python_evaluator`) with Pinocchio."""
-    from eombench.benchmarks.compare import relative_difference
+def _check_states(robot, states: int = CHECK_STATES, seed: int = CHECK_SEED):
     from eombench.benchmarks.states import random_states
 
-    chosen = random_states(robot, states, seed)
+    return random_states(robot, states, seed)
+
+
+def check_reference(robot, *, states: int = CHECK_STATES, seed: int = CHECK_SEED) -> dict[str, np.ndarray]:
+    """Pinocchio's values at the check's states, for several :func:`check` calls of one robot."""
+    return pinocchio_values(robot, _check_states(robot, states, seed))
+
+
+def check(robot, evaluate, *, states: int = CHECK_STATES, seed: int = CHECK_SEED, tol: float = CHECK_TOL,
+          reference: dict | None = None) -> CheckResult:
+    """Compare ``evaluate(name, q, …)`` (a :class:`Library` or :func:`python_evaluator`) with Pinocchio;
+    ``reference``: :func:`check_reference` of the same ``states`` and ``seed``, when it is at hand."""
+    from eombench.benchmarks.compare import relative_difference
+
+    chosen = _check_states(robot, states, seed)
     reference = reference or pinocchio_values(robot, chosen)
     values = generated_values(evaluate, chosen)
     return CheckResult({name: relative_difference(values[name], reference[name]) for name in FUNCTIONS}, states, tol)
@@ -181,5 +192,5 @@ def python_evaluator(module):
     return lambda name, *inputs: getattr(module, name)(*inputs)
 
 
-__all__ = ["CHECK_TOL", "CheckResult", "CompileError", "Library", "cflags", "check", "compile_shared", "compiler",
-           "load_python", "pinocchio_values", "python_evaluator", "run_compiler", "write"]
+__all__ = ["CHECK_TOL", "CheckResult", "CompileError", "Library", "cflags", "check", "check_reference",
+           "compile_shared", "compiler", "load_python", "pinocchio_values", "python_evaluator", "run_compiler", "write"]
