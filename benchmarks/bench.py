@@ -10,9 +10,14 @@ another repetition would only be killed again).  Groups run side by side on
 ``jobs`` workers: threads of this process (``--jobs``), or a dask.distributed
 cluster (``--dask ADDRESS``) through its ``concurrent.futures`` executor.
 Either way a worker only starts the cell's process
-(``python -m eombench.benchmarks.cell``) and watches it: wall-clock limit
-(the whole process: start-up, formation, canonical form and check), resident
-memory limit (polled with psutil), and the process dies with its parent.
+(``python -m eombench.benchmarks.cell``) and watches it: wall-clock limits
+(start-up, formation, check), the memory limit — the resident size polled
+with psutil, and a hard limit the cell arms in itself as its formation begins
+(:func:`~eombench.benchmarks.cell.arm_memory_limit`), so that a block taken
+between two polls is refused, not granted — and the process dies with its
+parent.  A cell process killed from outside (a user's ``kill -9``, the
+kernel's out-of-memory killer) is a row that names the signal; the run goes
+on.
 
 The parent alone writes the store (:mod:`eombench.benchmarks.store`), one row
 as each cell finishes.  Before the cells, the *reference* (``newton_euler`` on
@@ -33,6 +38,7 @@ import math
 import os
 import subprocess
 import sys
+import threading
 import time
 import uuid
 from dataclasses import dataclass, field
@@ -44,7 +50,7 @@ import numpy as np
 from eombench.methods.dag import OPERATION_KINDS
 
 from .cell import DEFAULT_CHECK_TIMEOUT, STARTUP_TIMEOUT
-from .store import Store
+from .store import Store, StoreError, write_atomically
 
 REFERENCE = ("newton_euler", "sympy")
 STATUSES = ("ok", "timeout", "memory", "error", "skipped")
@@ -98,6 +104,20 @@ class Plan:
 # ---------------------------------------------------------------------------
 
 
+_LIVE: set = set()            # the cell processes this process watches now
+_LIVE_LOCK = threading.Lock()
+
+
+def stop_cells() -> None:
+    """Kill every cell process this process is watching (a run that must end now: its store failed)."""
+    with _LIVE_LOCK:
+        for proc in _LIVE:
+            try:
+                proc.kill()
+            except OSError:
+                pass
+
+
 def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float | None = None,
             startup_timeout: float = STARTUP_TIMEOUT) -> dict:
     """Run ``python -m eombench.benchmarks.cell`` on ``spec`` under the limits; the child's result
@@ -108,17 +128,32 @@ def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float |
     check.  Each phase has its own time limit — ``startup_timeout``, ``timeout`` (the formation
     alone) and ``check_timeout`` (check and counting) — and the memory limit holds throughout.  A
     cell killed in its check phase keeps its formation (``status`` ``ok``, its times) and the
-    counts it had sent; only its ``check_status`` says ``timeout`` or ``memory``.
+    counts it had sent; only its ``check_status`` says ``timeout`` or ``memory``.  The memory limit
+    is also the cell's own hard limit (``memory_mb`` goes in its spec): an allocation it refuses is
+    ``memory`` too.  A process that ends without a result and was not stopped here is ``error`` with
+    the ``signal`` that killed it, or ``memory`` if its last words say an allocation failed.
     """
+    check_timeout = timeout if check_timeout is None else check_timeout
+    start = time.perf_counter()
+    spec = {**spec, "parent": os.getpid(), "memory_mb": memory_mb}   # the cell arms its own hard limit too
+    proc = subprocess.Popen([sys.executable, "-m", "eombench.benchmarks.cell"], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    with _LIVE_LOCK:
+        _LIVE.add(proc)
+    try:
+        return _watch(proc, spec, start, timeout, memory_mb, check_timeout, startup_timeout)
+    finally:
+        with _LIVE_LOCK:
+            _LIVE.discard(proc)
+
+
+def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, check_timeout: float,
+           startup_timeout: float) -> dict:
+    """:func:`execute`'s watch over one started cell process."""
     import psutil
 
     from .cell import PHASE_MARKER, RESULT_MARKER
 
-    check_timeout = timeout if check_timeout is None else check_timeout
-    start = time.perf_counter()
-    spec = {**spec, "parent": os.getpid()}
-    proc = subprocess.Popen([sys.executable, "-m", "eombench.benchmarks.cell"], stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     proc.stdin.write(json.dumps(spec))
     proc.stdin.close()
     events: list[tuple[float, dict]] = []          # (arrival, phase line), appended by the reader thread
@@ -194,15 +229,37 @@ def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float |
         result = json.loads(result_lines[-1])
         result.update(timing)
         return result
-    err = "".join(stderr_chunks).strip().splitlines()
-    return {**timing, "status": "error", "check_status": "skipped",
-            "error": f"the cell's process ended with exit code {proc.returncode} and no result"
-                     + (f": {err[-1]}" if err else "")}
+    return {**timing, **_no_result(proc.returncode, "".join(stderr_chunks), phase, peak, memory_mb)}
+
+
+def _no_result(returncode: int, stderr: str, phase: str, peak: float, memory_mb: float) -> dict:
+    """The row of a cell whose process ended without a result and was not killed by a limit of this run:
+    out of memory (an allocation the hard limit refused, seen in its last words), or killed by a signal
+    from outside (a user, the kernel's out-of-memory killer), or a crash."""
+    import signal
+
+    from .cell import _OUT_OF_MEMORY
+
+    last = next((line.strip() for line in reversed(stderr.splitlines()) if line.strip()), "")
+    if any(words in stderr for words in ("MemoryError", *_OUT_OF_MEMORY)):
+        return {"status": "memory", "check_status": "skipped", "peak_rss_mb": peak,
+                "error": f"the cell's process ran out of memory during the {phase} at the hard memory limit "
+                         f"(--memory {memory_mb:g} MB; {peak:.0f} MB resident when last polled): {last}"}
+    if returncode < 0:
+        try:
+            name = signal.Signals(-returncode).name
+        except ValueError:
+            name = f"signal {-returncode}"
+        why = (" (a user, or the kernel's out-of-memory killer)" if name == "SIGKILL" else "")
+        return {"status": "error", "check_status": "skipped", "signal": name, "peak_rss_mb": peak or None,
+                "error": f"the cell's process was killed by {name} from outside eombench{why} during the {phase}, "
+                         f"at {peak:.0f} MB resident when last polled; no limit of this run was reached"
+                         + (f"; its last words: {last}" if last else "")}
+    return {"status": "error", "check_status": "skipped",
+            "error": f"the cell's process ended with exit code {returncode} and no result" + (f": {last}" if last else "")}
 
 
 def _drain(stream, chunks: list):
-    import threading
-
     thread = threading.Thread(target=lambda: chunks.extend(iter(lambda: stream.read(65536), "")), daemon=True)
     thread.start()
     return thread
@@ -210,8 +267,6 @@ def _drain(stream, chunks: list):
 
 def _read_lines(stream, on_line: Callable[[str], None]):
     """A thread that hands each line of ``stream`` to ``on_line`` as it arrives."""
-    import threading
-
     def read():
         for line in stream:
             on_line(line.rstrip("\n"))
@@ -377,7 +432,7 @@ ROW_FIELDS = ("source_hash", "dof", "mobility", "terms", "import_s", "equations_
               "count_s", "wall_s", "ops_before_cse", "ops_after_cse", "ops_equations_before_cse",
               "ops_equations_after_cse", "ops_a_after_cse", "ops_gamma_after_cse", "ops_Q_after_cse",
               *(f"ops_{kind}_after_cse" for kind in OPERATION_KINDS),
-              *(f"ops_equations_{kind}_after_cse" for kind in OPERATION_KINDS), "error")
+              *(f"ops_equations_{kind}_after_cse" for kind in OPERATION_KINDS), "signal", "error")
 
 
 def make_row(plan: Plan, cell: Cell, result: dict, verdict: dict, dof: int, source_hash: str = "") -> dict:
@@ -456,13 +511,23 @@ class Runner:
             result = future.result()
             self.references[robot, target] = result
             if result.get("status") == "ok":
-                tmp = path.with_suffix(".tmp")
-                tmp.write_text(json.dumps(result))
-                os.replace(tmp, path)
+                write_atomically(path, json.dumps(result))
             self.progress("reference", {"robot": robot, "target": target, "result": result})
 
     def run(self) -> list[dict]:
-        """Run every missing cell; return the rows written by this run."""
+        """Run every missing cell; return the rows written by this run.  A row the store cannot take
+        (:class:`~eombench.benchmarks.store.StoreWriteError`: a full disk) ends the run at once: the
+        cells still running are stopped, those not started never start, and the error is raised."""
+        running: dict[cf.Future, tuple[Cell, int]] = {}
+        try:
+            return self._run(running)
+        except StoreError:
+            for future in running:
+                future.cancel()
+            stop_cells()
+            raise
+
+    def _run(self, running: dict) -> list[dict]:
         done = {} if self.plan.force else self.store.done()
         from .cell import source_hash
 
@@ -490,11 +555,11 @@ class Runner:
             if rest:
                 pending.append(rest)
         self.progress("start", {"total": total, "already": already + len(written), "run_id": self.plan.run_id,
-                                "stale": len(stale & {c.key for c in self.plan.cells})})
+                                "stale": len(stale & {c.key for c in self.plan.cells}),
+                                "repaired": self.store.repaired})
         needed = list(dict.fromkeys((c.robot, c.target) for g in pending for c in g))
         if needed:
             self._ensure_references(needed)
-        running: dict[cf.Future, tuple[Cell, int]] = {}
         while running or any(pending):
             busy = {gi for _, gi in running.values()}
             for gi, g in enumerate(pending):

@@ -146,6 +146,82 @@ def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0   # kB on Linux
 
 
+# ---------------------------------------------------------------------------
+# The hard memory limit
+# ---------------------------------------------------------------------------
+
+_MEMORY_MB: float | None = None
+"""The cell's memory limit (``--memory``), from its spec; armed by :func:`_begin_formation`."""
+HARD_LIMIT = "the hard memory limit"
+"""Words of every row whose allocation was refused by the limit of :func:`arm_memory_limit`."""
+
+
+def _mapped_data_bytes() -> int:
+    """What ``RLIMIT_DATA`` counts now: the data segment and the private writable mappings (``VmData``)."""
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmData:"):
+                return int(line.split()[1]) * 1024
+    raise OSError("/proc/self/status has no VmData line")
+
+
+def arm_memory_limit(limit_mb: float) -> int | None:
+    """Refuse, from now on, any allocation that would take this process's mapped data more than
+    ``limit_mb`` beyond what it has mapped now; returns the limit in bytes (``None`` where Linux's
+    ``RLIMIT_DATA`` and ``/proc`` are not there).
+
+    The parent polls the resident size every 50 ms and kills the cell above ``--memory``; that
+    cannot see a block of gigabytes taken between two polls.  This limit is the backstop in the
+    process itself, set as the formation begins: the kernel refuses the allocation (Python raises
+    ``MemoryError``, C++ ``std::bad_alloc``), so the cell ends as ``memory`` before the machine
+    runs short.  It counts mapped, not resident, memory, and what was mapped before the formation
+    (interpreter, imports, the robot) is not counted against it; a hard limit already lower is kept.
+    """
+    try:
+        soft, hard = resource.getrlimit(resource.RLIMIT_DATA)
+        limit = _mapped_data_bytes() + int(limit_mb * 2 ** 20)
+        if hard != resource.RLIM_INFINITY:
+            limit = min(limit, hard)
+        if soft != resource.RLIM_INFINITY and soft < limit:
+            return soft
+        resource.setrlimit(resource.RLIMIT_DATA, (limit, hard))
+        return limit
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def _begin_formation() -> None:
+    """Arm the hard memory limit, then tell the parent the formation begins."""
+    if _MEMORY_MB is not None:
+        arm_memory_limit(_MEMORY_MB)
+    _emit(PHASE_MARKER, {"phase": "formation"})
+
+
+_OUT_OF_MEMORY = ("std::bad_alloc", "Cannot allocate memory", "out of memory", "can't start new thread")
+
+
+def out_of_memory(error: BaseException) -> bool:
+    """Whether ``error`` is an allocation that failed (Python's ``MemoryError``, or a C/C++ library's
+    failure passed on as another exception)."""
+    return isinstance(error, MemoryError) or any(words in str(error) for words in _OUT_OF_MEMORY)
+
+
+def _disarm_memory_limit() -> None:
+    """Lift the hard limit again (to say what happened needs a little memory; the parent's poll still holds)."""
+    try:
+        resource.setrlimit(resource.RLIMIT_DATA, (resource.getrlimit(resource.RLIMIT_DATA)[1],) * 2)
+    except (OSError, ValueError):
+        pass
+
+
+def _memory_error(error: BaseException, where: str) -> str:
+    _disarm_memory_limit()
+    limit = f"{_MEMORY_MB:g} MB" if _MEMORY_MB is not None else "none set"
+    return (f"an allocation failed in the {where} ({type(error).__name__}: {str(error) or 'no message'}) at "
+            f"{HARD_LIMIT} (--memory {limit} beyond what the cell held when its formation began); "
+            f"{_peak_rss_mb():.0f} MB resident at most")
+
+
 def _formation(name: str):
     from .peers import PEERS, get_peer
 
@@ -202,7 +278,7 @@ def form_cell(spec: dict) -> Formation:
     robot = get_robot(spec["robot"]).numeric()
     formation = _formation(spec["method"])
     peer = bool(getattr(formation, "peer", False))
-    _emit(PHASE_MARKER, {"phase": "formation"})
+    _begin_formation()
     formed = formation.form(robot, spec["backend"])
     out: dict = {"dof": robot.dof, "target": target, "terms": _terms(target, formation), "equations_s": formed.seconds}
     if formed.reduced:
@@ -362,9 +438,9 @@ def run_reference(spec: dict) -> dict:
     from eombench.robots.catalogue import get_robot
 
     from . import reduction
-    from .engines import ENGINES, get_engine
+    from .engines import CELL_ENGINES, get_engine
 
-    _emit(PHASE_MARKER, {"phase": "formation"})
+    _begin_formation()
     robot = get_robot(spec["robot"]).numeric()
     n = robot.dof
     target = spec.get("target", "canonical")
@@ -381,7 +457,7 @@ def run_reference(spec: dict) -> dict:
                     "check": f"{failed[0].name}: {failed[0].detail}" if failed else ""})
         out["qd"] = qd.tolist()
     consistent = _consistent_states(robot) if robot.constraints else None
-    for name in ENGINES:                     # M, h = C(q, q̇) q̇ and g of each engine at the check states
+    for name in CELL_ENGINES:                     # M, h = C(q, q̇) q̇ and g of each engine at the check states
         try:
             with get_engine(name)(robot) as engine:
                 results = [engine.evaluate(qs, qds) for qs, qds in zip(q, qd)]
@@ -462,10 +538,11 @@ def _run_cell(spec: dict) -> dict:
     try:
         result.update(check_cell(cell))
         result["check_status"] = "done"          # the parent judges it: ok or failed
-    except MemoryError:
-        result.update(check_status="memory", check_error="MemoryError in the check")
     except Exception as error:  # noqa: BLE001 - the check's error is its result
-        result.update(check_status="error", check_error=_error_text(error))
+        if out_of_memory(error):
+            result.update(check_status="memory", check_error=_memory_error(error, "check"))
+        else:
+            result.update(check_status="error", check_error=_error_text(error))
     return result
 
 
@@ -473,7 +550,7 @@ def _run_evaluation(spec: dict) -> dict:
     """An ``eombench evaluate`` cell (:mod:`eombench.benchmarks.evaluate`): formation, then code, check, timing."""
     from .evaluate import check_and_time, form_evaluation
 
-    _emit(PHASE_MARKER, {"phase": "formation"})
+    _begin_formation()
     robot, formed, terms, out = form_evaluation(spec)
     out["peak_rss_mb"] = _peak_rss_mb()
     _emit(PHASE_MARKER, {"phase": "check", "formed": out})
@@ -482,9 +559,11 @@ def _run_evaluation(spec: dict) -> dict:
 
 def main() -> int:
     _set_parent_death_signal()
+    global _MEMORY_MB
     spec = json.loads(sys.stdin.read())
     if spec.get("parent") and os.getppid() != spec["parent"]:
         return 1                                    # the parent died before the signal was armed
+    _MEMORY_MB = spec.get("memory_mb")
     result: dict = {}
     try:
         if spec.get("kind") == "reference":
@@ -493,7 +572,7 @@ def main() -> int:
         elif spec.get("kind") == "evaluate-pinocchio":
             from .evaluate import run_pinocchio
 
-            _emit(PHASE_MARKER, {"phase": "formation"})
+            _begin_formation()
             result = {**run_pinocchio(spec), "status": "ok"}
         elif spec.get("kind") == "evaluate":
             result = _run_evaluation(spec)
@@ -501,10 +580,12 @@ def main() -> int:
             result = _run_cell(spec)
         if spec.get("kind") != "evaluate-pinocchio":
             result["source_hash"] = source_hash(spec["method"])
-    except MemoryError:
-        result = {"status": "memory", "error": "MemoryError in the cell"}
     except Exception as error:  # noqa: BLE001 - the cell's error is its result
-        result = {"status": "error", "error": _error_text(error)}
+        if out_of_memory(error):
+            result = {"status": "memory", "error": _memory_error(error, "formation"),
+                      "peak_rss_mb": _peak_rss_mb()}
+        else:
+            result = {"status": "error", "error": _error_text(error)}
     result["environment"] = environment()
     result["finished"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     _emit(RESULT_MARKER, result)

@@ -22,6 +22,7 @@ import importlib
 import importlib.metadata
 import json
 import math
+import os
 import sys
 from typing import Annotated, Sequence
 
@@ -127,6 +128,61 @@ def load_robot(spec: str):
 
 
 # ---------------------------------------------------------------------------
+# Checks of the inputs, shared by the verbs (each verb runs them before any work)
+# ---------------------------------------------------------------------------
+
+MAX_STATES = 1_000_000
+"""The most states a verb draws (``--states``, ``--exact-states``): more would fill the memory with the
+states alone before anything is compared or timed."""
+
+
+def check_states(value: int, option: str = "--states") -> None:
+    """``value`` is a number of states from 1 to :data:`MAX_STATES`."""
+    if value < 1:
+        raise CommandLineError(f"{option} must be at least 1, got {value}")
+    if value > MAX_STATES:
+        raise CommandLineError(f"{option} {value} is more states than eombench draws at once; "
+                               f"give 1 <= {option} <= {MAX_STATES:,}")
+
+
+def check_seed(value: int, option: str = "--seed") -> None:
+    """``value`` is a seed numpy's generator takes."""
+    if value < 0:
+        raise CommandLineError(f"{option} must be a non-negative integer, got {value}")
+
+
+def writable_folder(path: str, option: str = "--out", store: str | None = None):
+    """``path`` as a folder that exists or can be made, checked before any work (nothing is created);
+    with ``store``, the name of the store file the folder holds, that that is a file if it is there."""
+    from pathlib import Path
+
+    if not path.strip():
+        raise CommandLineError(f"{option} is empty; give a folder")
+    folder = Path(path).expanduser()
+    probe = folder
+    while not probe.exists() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        raise CommandLineError(f"{option} {path}: {probe} is not a folder; give a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise CommandLineError(f"{option} {path}: {probe} is not writable; give a writable folder")
+    if store is not None and (folder / store).exists() and not (folder / store).is_file():
+        raise CommandLineError(f"{option} {path}: {folder / store} is not a file, so the folder cannot hold the "
+                               "store; give another folder")
+    return folder
+
+
+def make_folder(folder, option: str = "--out") -> None:
+    """Create ``folder`` (checked by :func:`writable_folder`): the last check before the work, for what
+    the permission bits do not tell (e.g. a read-only file system, or /proc for root)."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise CommandLineError(f"{option} {folder}: cannot create the folder ({error.strerror or error}); "
+                               "give a writable folder") from None
+
+
+# ---------------------------------------------------------------------------
 # eombench robots
 # ---------------------------------------------------------------------------
 
@@ -196,12 +252,14 @@ def references_command(
 ) -> None:
     """Check that the reference engines agree on a robot.
 
-    Evaluates Pinocchio, MuJoCo and PyBullet on ROBOT at N seeded random states and reports, for each pair of
-    engines, the largest relative difference in the mass matrix M, the velocity term C q' and the gravity term g.
+    Evaluates Pinocchio, MuJoCo, PyBullet and Drake on ROBOT at N seeded random states and reports, for each
+    pair of engines, the largest relative difference in the mass matrix M, the velocity term C q' and the gravity
+    term g. An engine that cannot take ROBOT (PyBullet past 128 coordinates, Pinocchio past the memory its data
+    needs, Drake when it is not installed) is left out and the report says why; fewer than two left is exit 2.
     Exits with 1 (naming the pair and the term) if a pair differs by more than TOL.
     """
-    if states < 1:
-        raise CommandLineError(f"--states must be at least 1, got {states}")
+    check_states(states)
+    check_seed(seed)
     if not (math.isfinite(tol) and tol >= 0):
         raise CommandLineError(f"--tol must be a finite non-negative number, got {tol}")
     model = load_robot(robot)  # before the engine libraries are imported: a bad ROBOT fails fast
@@ -268,6 +326,8 @@ def _print_references(report: dict, problems: list[str]) -> None:
         table.add_row(f"{pair['a']} / {pair['b']}", *cells, verdict)
     console.print(table)
     console.print("versions: " + ", ".join(f"{engine['name']} {engine['version']}" for engine in report["engines"]))
+    for name, why in report.get("skipped", {}).items():
+        console.print(f"{name}: left out ({escape(why)})")
     if report.get("constrained"):
         _print_constrained_references(console, report["constrained"])
     if problems:

@@ -14,9 +14,15 @@ from rich.markup import escape
 from rich.table import Table
 
 from .cell import DEFAULT_CHECK_TIMEOUT
-from .cli import CommandLineError, JsonOption, app, print_json, stdout_console
+from .cli import CommandLineError, JsonOption, app, make_folder, print_json, stdout_console, writable_folder
 
 DEFAULT_OUT = "results"
+MAX_CELLS = 100_000
+"""The most cells one ``bench`` or ``scale`` runs (each is a fresh process of a second or more: 100,000 cells are
+more than a day); a larger plan is refused before it is built."""
+MIN_MEMORY_MB = 64
+"""Below this resident-memory limit every cell is killed before it forms anything: Python with numpy, sympy and
+eombench's cell takes about this much to start."""
 
 
 def _names(text: str | None, option: str, known: list[str], default: list[str]) -> list[str]:
@@ -64,26 +70,85 @@ def _robots(text: str) -> list[str]:
 _RANGE = re.compile(r"^\s*(\d+)\s*(?:\.\.\s*(\d+)\s*(?::\s*(\d+)\s*)?)?$")
 
 
-def parse_sizes(text: str) -> list[int]:
-    """``1..30``, ``1..30:2`` (step), ``5``, or a comma list of these, e.g. ``1..10,15,20``."""
-    sizes: list[int] = []
+def parse_sizes(text: str, largest: int | None = None, family: str = "chain") -> list[int]:
+    """``1..30``, ``1..30:2`` (step), ``5``, or a comma list of these, e.g. ``1..10,15,20``.
+
+    With ``largest``, a size beyond ``1..largest`` (the range of ``family``) is refused before any range
+    is expanded, so ``1..99999999999`` costs nothing."""
+    valid = f"; give sizes with 1 <= N <= {largest}" if largest is not None else ""
+    ranges = []
     for part in text.split(","):
         m = _RANGE.match(part)
         if not m:
             raise CommandLineError(f"--n {text!r} does not parse; give a range A..B (e.g. 1..30), A..B:STEP, "
-                                   "or numbers separated by commas (e.g. 2,4,8)")
+                                   "or numbers separated by commas (e.g. 2,4,8)"
+                                   + (f", with 1 <= N <= {largest}" if largest is not None else ""))
         low = int(m.group(1))
         high = int(m.group(2)) if m.group(2) else low
         step = int(m.group(3)) if m.group(3) else 1
-        if low < 1 or high < low or step < 1:
-            raise CommandLineError(f"--n {text!r}: a range A..B needs 1 <= A <= B and a step of at least 1")
-        sizes.extend(range(low, high + 1, step))
-    return sorted(set(sizes))
+        if high < low or step < 1 or (low < 1 and largest is None):
+            raise CommandLineError(f"--n {text!r}: a range A..B needs 1 <= A <= B and a step of at least 1{valid}")
+        if largest is not None and not 1 <= low <= high <= largest:
+            raise CommandLineError(f"--n {text!r}: N = {low if low < 1 else high} is out of range for the {family} "
+                                   f"family{valid}")
+        ranges.append(range(low, high + 1, step))
+    return sorted({size for r in ranges for size in r})
 
 
 def _positive(value: float, option: str) -> None:
     if not (math.isfinite(value) and value > 0):
         raise CommandLineError(f"{option} must be a positive number, got {value:g}")
+
+
+def _memory(memory: float) -> None:
+    _positive(memory, "--memory")
+    if memory < MIN_MEMORY_MB:
+        raise CommandLineError(f"--memory {memory:g} MB is less than a cell takes to start (about {MIN_MEMORY_MB} MB: "
+                               f"Python, numpy, sympy and eombench); give --memory >= {MIN_MEMORY_MB}")
+
+
+def _runs_on(method: str) -> list[str]:
+    """The backends ``method`` runs on: a peer its own, a method eombench's."""
+    from eombench.methods.backends import BACKENDS
+
+    from .peers import PEERS
+
+    return list(PEERS[method].backends) if method in PEERS else list(BACKENDS)
+
+
+def _check_plan(units: int, unit: str, methods: list[str], backends: list[str], repeat: int,
+                methods_text: str | None, backends_text: str | None) -> None:
+    """The plan has cells, each named method a backend to run on, each named backend a method, and not
+    more than :data:`MAX_CELLS` cells; checked from the counts alone, before the plan is built."""
+    pairs = {m: [b for b in backends if b in _runs_on(m)] for m in methods}
+    if methods_text is not None:
+        for method, chosen in pairs.items():
+            if not chosen:
+                raise CommandLineError(f"--methods {method}: it runs on {', '.join(_runs_on(method))} only, and "
+                                       f"--backends gives {', '.join(backends)}; add one of its backends to "
+                                       f"--backends or leave {method} out")
+    if backends_text is not None:
+        for backend in backends:
+            if not any(backend in chosen for chosen in pairs.values()):
+                raise CommandLineError(f"--backends {backend}: none of --methods {','.join(methods)} runs on it; "
+                                       f"add a method that does or leave {backend} out")
+    per_repeat = units * sum(len(chosen) for chosen in pairs.values())
+    if not per_repeat:
+        raise CommandLineError(f"no method of --methods {','.join(methods)} runs on --backends "
+                               f"{','.join(backends)}, so there is nothing to run; give methods and backends "
+                               "that go together (see 'eombench methods')")
+    if per_repeat * repeat > MAX_CELLS:
+        plural = "s" if units != 1 else ""
+        raise CommandLineError(f"the run would have {per_repeat * repeat:,} cells ({units} {unit}{plural} × "
+                               f"{per_repeat // units} method-backend pairs × {repeat:,} repetitions), more than the "
+                               f"{MAX_CELLS:,} one command runs; give --repeat <= {max(1, MAX_CELLS // per_repeat):,} "
+                               f"or fewer {unit}s, methods or backends")
+
+
+def _dask_address(dask: str | None) -> None:
+    if dask is not None and not dask.strip():
+        raise CommandLineError("--dask is empty; give the address of a running scheduler, e.g. tcp://host:8786, "
+                               "or leave --dask out to run the cells here")
 
 
 class _Executor:
@@ -140,6 +205,8 @@ class _Progress:
     def __call__(self, event: str, info: dict) -> None:
         if event == "start":
             self.task = self.progress.add_task("starting", total=info["total"], completed=info["already"])
+            for text in info.get("repaired", ()):
+                self._line(text)
             if info["already"]:
                 self._line(f"resuming: {info['already']} of {info['total']} cells are in the store already")
             if info.get("stale"):
@@ -179,17 +246,13 @@ class _Progress:
         self.console.print(escape(text), highlight=False)
 
 
-def _run(plan, out: str, jobs: int | None, dask: str | None, quiet: bool):
+def _run(plan, out: str, executor: _Executor, quiet: bool):
     from .bench import Runner
     from .store import Store, load
 
     with Store(out) as store:            # an unwritable --out fails here, before any work
-        executor = _Executor(jobs, dask)
-        try:
-            with _Progress(quiet) as progress:
-                written = Runner(plan, store, executor.executor, executor.jobs, progress).run()
-        finally:
-            executor.close()
+        with _Progress(quiet) as progress:
+            written = Runner(plan, store, executor.executor, executor.jobs, progress).run()
         frame = load(store.path)
     from .bench import CELL_COLUMNS, _normalized
 
@@ -263,7 +326,7 @@ def print_bench_summary(table, console, store_path) -> None:
                    f"({c.ours_fewest})") if math.isfinite(c.peer_ops_tau) else ""
             console.print(f"peer {c.peer} ({c.terms}) {c.seconds:.3g} s: {c.ratio:,.3g}× the time of eombench's fastest "
                           f"{c.ours_terms}, {c.ours} ({c.ours_seconds:.3g} s){ops}")
-    console.print(f"store: {store_path} (JSON lines; pandas.read_json(path, lines=True))")
+    console.print(f"store: {store_path} (JSON lines; eombench.benchmarks.store.load(path) reads it)")
 
 
 def _interval(k, low, high) -> str:
@@ -291,7 +354,7 @@ def print_scale_summary(table, console, store_path, n_min: int) -> None:
                         _interval(r.size_exponent, r.size_exponent_low, r.size_exponent_high), _verdict(r.equivalent),
                         escape(r.stopped or ""), escape(r.check or ""))
         console.print(out)
-    console.print(f"store: {store_path} (JSON lines; pandas.read_json(path, lines=True))")
+    console.print(f"store: {store_path} (JSON lines; eombench.benchmarks.store.load(path) reads it)")
 
 
 MethodsOption = Annotated[str | None, typer.Option("--methods", metavar="LIST", show_default=False,
@@ -339,7 +402,7 @@ def _check_common(repeat, timeout, memory, jobs, tol, check_timeout):
         raise CommandLineError(f"--repeat must be at least 1, got {repeat}")
     _positive(timeout, "--timeout")
     _positive(check_timeout, "--check-timeout")
-    _positive(memory, "--memory")
+    _memory(memory)
     if jobs is not None and jobs < 1:
         raise CommandLineError(f"--jobs must be at least 1, got {jobs}")
     if not (math.isfinite(tol) and tol >= 0):
@@ -391,11 +454,23 @@ def bench_command(
     failures. --timeout bounds each cell's formation alone; its check and counting have --check-timeout.
     """
     from .bench import bench_plan, summary
+    from .store import FILENAME as STORE_FILE
 
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout)
-    plan = bench_plan(_robots(robots), _methods(methods), _backends(backends), repeat, _target(target),
-                      timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)
-    frame, written, path = _run(plan, out, jobs, dask, quiet or json_output)
+    target = _target(target)
+    folder = writable_folder(out, store=STORE_FILE)
+    _dask_address(dask)
+    method_list, backend_list = _methods(methods), _backends(backends)
+    robot_list = _robots(robots)
+    _check_plan(len(robot_list), "robot", method_list, backend_list, repeat, methods, backends)
+    executor = _Executor(jobs, dask)             # an unreachable --dask is refused here
+    try:
+        make_folder(folder)                      # the last check, before the plan
+        plan = bench_plan(robot_list, method_list, backend_list, repeat, target,
+                          timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)
+        frame, written, path = _run(plan, out, executor, quiet or json_output)
+    finally:
+        executor.close()
     table = summary(frame)
 
     def printer(console):
@@ -434,19 +509,27 @@ def scale_command(
     summary fits the growth exponent of formation time and of expression size (operations after CSE).
     """
     from .bench import scale_plan, scale_summary
+    from .store import FILENAME as STORE_FILE
 
     if family != "chain":
         raise CommandLineError(f"--family {family!r} is not known; known: chain")
-    sizes = parse_sizes(n)
     from eombench.robots.chains import MAX_CHAIN_DOF
 
-    if sizes[-1] > MAX_CHAIN_DOF:                  # refused before any cell or reference is formed
-        raise CommandLineError(f"--n {n!r}: N = {sizes[-1]} is out of range for the chain family; "
-                               f"give sizes with 1 <= N <= {MAX_CHAIN_DOF}")
+    sizes = parse_sizes(n, MAX_CHAIN_DOF, family)  # refused before any cell or reference is formed
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout)
-    plan = scale_plan(family, sizes, _methods(methods), _backends(backends), repeat, _target(target),
-                      timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)
-    frame, written, path = _run(plan, out, jobs, dask, quiet or json_output)
+    target = _target(target)
+    folder = writable_folder(out, store=STORE_FILE)
+    _dask_address(dask)
+    method_list, backend_list = _methods(methods), _backends(backends)
+    _check_plan(len(sizes), "size", method_list, backend_list, repeat, methods, backends)
+    executor = _Executor(jobs, dask)             # an unreachable --dask is refused here
+    try:
+        make_folder(folder)                      # the last check, before the plan
+        plan = scale_plan(family, sizes, method_list, backend_list, repeat, target,
+                          timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)
+        frame, written, path = _run(plan, out, executor, quiet or json_output)
+    finally:
+        executor.close()
     table = scale_summary(frame)
 
     def printer(console):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import os
 import re
 import time
 from pathlib import Path
@@ -14,33 +13,27 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .cli import CommandLineError, JsonOption, app, load_robot, print_json, stdout_console
-from .cli_bench import DEFAULT_OUT, ForceOption, MemoryOption, QuietOption, _names, _positive, _robots
+from .cli import (CommandLineError, JsonOption, app, check_states, load_robot, make_folder, print_json,
+                  stdout_console, writable_folder)
+from .cli_bench import DEFAULT_OUT, ForceOption, MemoryOption, QuietOption, _memory, _names, _positive, _robots
+
+
+def _one(names: list[str], option: str) -> str:
+    if len(names) > 1:
+        raise CommandLineError(f"{option} takes one name, got {', '.join(names)}; run the command once for each")
+    return names[0]
 
 
 def _method(name: str) -> str:
     from eombench.methods.registry import method_names
 
-    return _names(name, "--method", method_names(), [])[0]
+    return _one(_names(name, "--method", method_names(), []), "--method")
 
 
 def _code_backends(text: str | None, option: str = "--backends") -> list[str]:
     from eombench.methods.backends import BACKENDS
 
     return _names(text, option, list(BACKENDS), list(BACKENDS))
-
-
-def _writable_folder(path: str, option: str = "--out") -> Path:
-    """``path`` as a folder that exists or can be made, checked before any work."""
-    folder = Path(path)
-    probe = folder
-    while not probe.exists():
-        probe = probe.parent
-    if not probe.is_dir():
-        raise CommandLineError(f"{option} {path}: {probe} is not a folder; give a folder")
-    if not os.access(probe, os.W_OK | os.X_OK):
-        raise CommandLineError(f"{option} {path}: {probe} is not writable; give a writable folder")
-    return folder
 
 
 # ---------------------------------------------------------------------------
@@ -74,16 +67,17 @@ def codegen_command(
     from .codegen import build
 
     method = _method(method)
-    backend = _code_backends(backend, "--backend")[0]
+    backend = _one(_code_backends(backend, "--backend"), "--backend")
     if lang not in codegen.LANGUAGES:
         raise CommandLineError(f"--lang {lang!r} is not known; known: {', '.join(codegen.LANGUAGES)}")
     if prefix is not None and not re.fullmatch(r"[A-Za-z_]\w*", prefix, flags=re.ASCII):
         raise CommandLineError(f"--prefix {prefix!r} is not a C identifier; give letters, digits and _, "
                                "not starting with a digit")
-    folder = _writable_folder(out)
+    folder = writable_folder(out)
     if check and lang == "c":
         build.compiler()                                   # a missing compiler: one line, before the formation
     model = load_robot(robot)
+    make_folder(folder)                                    # the last check, before the formation
     from eombench.methods.registry import get_method
 
     formed = get_method(method).form(model.numeric(), backend)
@@ -154,6 +148,8 @@ class _Lines:
         self.start = time.perf_counter()
 
     def __call__(self, event: str, info: dict) -> None:
+        for text in info.get("repaired", ()) if event == "start" else ():
+            self._line(text)                         # said even when quiet: the store was mended
         if self.quiet:
             return
         clock = f"[{time.perf_counter() - self.start:7.1f} s]"
@@ -262,19 +258,22 @@ def evaluate_command(
     from .codegen.build import compiler
     from .evaluate import EvalPlan, EvalRunner, load_frame, open_store
 
+    from .evaluate import FILENAME
+
+    folder = writable_folder(out, store=FILENAME)
     robot_list = _robots(robots)
     method_list = _names(methods, "--methods", _method_names(), _method_names())
     backend_list = _code_backends(backends)
-    if states < 1:
-        raise CommandLineError(f"--states must be at least 1, got {states}")
-    for value, option in ((budget, "--budget"), (timeout, "--timeout"), (check_timeout, "--check-timeout"),
-                          (memory, "--memory")):
+    check_states(states)
+    for value, option in ((budget, "--budget"), (timeout, "--timeout"), (check_timeout, "--check-timeout")):
         _positive(value, option)
+    _memory(memory)
     if jobs < 1:
         raise CommandLineError(f"--jobs must be at least 1, got {jobs}")
     compiler()                                          # a missing compiler: one line, before any work
+    make_folder(folder)                                 # the last check
     plan = EvalPlan(robot_list, method_list, backend_list, timeout, check_timeout, memory, states, budget, force)
-    with open_store(_writable_folder(out)) as store:
+    with open_store(folder) as store:
         written = EvalRunner(plan, store, jobs, _Lines(quiet or json_output)).run()
         frame = load_frame(store.folder)
     if not frame.empty:

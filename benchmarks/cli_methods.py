@@ -2,20 +2,22 @@
 
 from __future__ import annotations
 
+import math
 from typing import Annotated
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from eombench.methods.registry import UnknownMethodError, get_method, method_entries, method_names
 
-from .cli import CommandLineError, JsonOption, app, load_robot, print_json, stdout_console
+from .cli import CommandLineError, JsonOption, app, check_seed, check_states, load_robot, print_json, stdout_console
 
 
 def _method_list(text: str | None) -> list[str]:
-    if not text:
+    if text is None:
         return method_names()
-    names = [t.strip() for t in text.split(",") if t.strip()]
+    names = list(dict.fromkeys(t.strip() for t in text.split(",") if t.strip()))
     if not names:
         raise CommandLineError("--methods is empty; give names separated by commas, e.g. lagrange,newton_euler")
     for name in names:
@@ -96,11 +98,14 @@ def derive_command(
         chosen = get_method(method)
     except UnknownMethodError as error:
         raise CommandLineError(str(error)) from None
-    from eombench.methods.algebra import BackendLimitation
+    from eombench.methods.algebra import Backend, BackendLimitation
     from eombench.methods.backends import BACKENDS
 
     if backend not in BACKENDS:
         raise CommandLineError(f"--backend '{backend}' is not known; known: {', '.join(BACKENDS)}")
+    if simplify and BACKENDS[backend].simplify is Backend.simplify:      # refused before the formation
+        raise CommandLineError(f"--simplify: the {backend} backend cannot simplify expressions exactly; "
+                               "use --no-simplify or --backend sympy")
     model = load_robot(robot)
     formed = chosen.form(model, backend)
     if simplify is None:
@@ -120,7 +125,8 @@ def derive_command(
 @app.command("verify")
 def verify_command(
     robot: Annotated[str, typer.Argument(help="Catalogue name, chain:N[:SEED], or a .urdf/.yaml/.toml file.")],
-    methods: Annotated[str, typer.Option("--methods", help="Comma-separated methods (default: all available).")] = "",
+    methods: Annotated[str | None, typer.Option("--methods", show_default=False,
+                                                help="Comma-separated methods (default: all available).")] = None,
     states: Annotated[int, typer.Option("--states", help="Random states for the engine comparison.")] = 10,
     exact_states: Annotated[int, typer.Option("--exact-states", help="Exact rational states for the "
                                                                      "method-vs-method checks.")] = 2,
@@ -138,12 +144,13 @@ def verify_command(
     """
     from .verify import failures, verify
 
-    if states < 1 or exact_states < 1:
-        raise CommandLineError("--states and --exact-states must be at least 1")
-    if not tol > 0:
-        raise CommandLineError(f"--tol must be positive, not {tol:g}")
-    if not timeout > 0:
-        raise CommandLineError(f"--timeout must be positive, not {timeout:g}")
+    check_states(states)
+    check_states(exact_states, "--exact-states")
+    check_seed(seed)
+    if not (math.isfinite(tol) and tol > 0):
+        raise CommandLineError(f"--tol must be a finite positive number, got {tol:g}")
+    if not (math.isfinite(timeout) and timeout > 0):
+        raise CommandLineError(f"--timeout must be a finite positive number of seconds, got {timeout:g}")
     names = _method_list(methods)
     model = load_robot(robot)
     console = stdout_console()
@@ -189,6 +196,8 @@ def _print_verify(report: dict) -> None:
             t.add_row(e["method"], e["engine"], f"{r['M']:.1e}", f"{r['h']:.1e}", f"{r['g']:.1e}",
                       f"{r['C']:.1e}" if "C" in r else "-", "agree" if e["ok"] else "DISAGREE")
         console.print(t)
+    for name, why in report.get("engines_skipped", {}).items():
+        console.print(f"{name}: left out ({escape(why)})")
     if report.get("constrained"):
         _print_constrained(console, report["constrained"])
     console.print("all checks hold" if report["ok"] else "SOME CHECKS FAIL (see stderr)")

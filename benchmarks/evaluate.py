@@ -42,7 +42,7 @@ from typing import Callable
 
 import numpy as np
 
-from .store import Store
+from .store import Store, StoreError, read_records
 
 FILENAME = "evaluation.jsonl"
 KEY = ("robot", "method", "backend", "function", "build")
@@ -235,9 +235,12 @@ class EvalRunner:
                 "memory_limit_mb": self.plan.memory_mb, **_parent_environment(),
                 "finished": datetime.now(timezone.utc).isoformat(timespec="seconds")}
 
-    def _write(self, row: dict) -> dict:
-        self.store.append(row)
-        return row
+    def _record(self, rows: list[dict]) -> list[dict]:
+        """The rows of one cell (or of Pinocchio on one robot), in one append: each says how many
+        rows its cell wrote (``cell_rows``), so a cell torn by a crash is known and run again."""
+        rows = [{**row, "cell_rows": len(rows)} for row in rows]
+        self.store.append_many(rows)
+        return rows
 
     def _time_pinocchio(self, robot: str) -> list[dict]:
         """Pinocchio's rows of ``robot``, measured in this run (the cells' ratios are to these)."""
@@ -254,17 +257,17 @@ class EvalRunner:
             base = self._base(robot, PINOCCHIO, backend, result.get("dof"))
             base["pinocchio_version"] = result.get("pinocchio_version")
             if measured.get("status") != "ok":
-                rows.append(self._write({**base, "function": "*", "build": "*", "status": "error",
-                                         "error": measured.get("error")}))
+                rows.append({**base, "function": "*", "build": "*", "status": "error", "error": measured.get("error")})
                 continue
             for name in FUNCTIONS:
-                row = self._write({**base, "function": name, "build": PINOCCHIO_BACKENDS[backend], "status": "ok",
-                                   "pinocchio_function": PIN_NAMES[name], **measured["functions"][name],
-                                   "loop_overhead_us": measured.get("loop_overhead_us"),
-                                   "compile_s": measured.get("build_s")})
-                rows.append(row)
-                if backend == "c++":
-                    self.pinocchio[robot, name] = row
+                rows.append({**base, "function": name, "build": PINOCCHIO_BACKENDS[backend], "status": "ok",
+                             "pinocchio_function": PIN_NAMES[name], **measured["functions"][name],
+                             "loop_overhead_us": measured.get("loop_overhead_us"),
+                             "compile_s": measured.get("build_s")})
+        rows = self._record(rows)
+        for row in rows:
+            if row["method"] == PINOCCHIO and row.get("backend") == "c++" and row["status"] == "ok":
+                self.pinocchio[robot, row["function"]] = row
         self.progress("pinocchio", {"robot": robot, "rows": rows})
         return rows
 
@@ -283,34 +286,43 @@ class EvalRunner:
                          else f"the memory limit of {self.plan.memory_mb:g} MB")
                 message = (f"the code, its compiles, check and timing ran past {limit}; the formation had "
                            f"finished in {result.get('formation_s', float('nan')):.3g} s")
-            return [self._write({**base, "function": "*", "build": "*", "status": status, "error": message})]
+            return self._record([{**base, "function": "*", "build": "*", "status": status, "error": message}])
         rows = []
         for part in result["rows"]:
             pin = self.pinocchio.get((cell.robot, part["function"]))
             reference = pin.get("batch_us") if pin else None
             single = pin.get("single_us") if pin else None
-            rows.append(self._write({**base, **part, "status": "ok", "pinocchio_us": reference,
-                                     "pinocchio_single_us": single,
-                                     "ratio": part["batch_us"] / reference if reference else None,
-                                     "single_ratio": part["single_us"] / single if single else None}))
-        return rows
+            rows.append({**base, **part, "status": "ok", "pinocchio_us": reference, "pinocchio_single_us": single,
+                         "ratio": part["batch_us"] / reference if reference else None,
+                         "single_ratio": part["single_us"] / single if single else None})
+        return self._record(rows)
 
     def run(self) -> list[dict]:
         """Pinocchio for each robot with cells to run, then the cells, ``jobs`` at a time.  Once a
         ``(method, backend)`` is killed (time, memory) on ``chain:N``, its larger chains are recorded as
         skipped: they would only be killed again."""
+        from .bench import stop_cells
+
+        running: dict[cf.Future, EvalCell] = {}
+        try:
+            return self._run(running)
+        except StoreError:                  # a full disk: stop now (see bench.Runner.run)
+            for future in running:
+                future.cancel()
+            stop_cells()
+            raise
+
+    def _run(self, running: dict) -> list[dict]:
         from .bench import KILLED, execute
 
-        done = {} if self.plan.force else self.store.done()
-        done_cells = {k[:3] for k in done}
+        done_cells = set() if self.plan.force else complete_cells(self.store.rows())
         written: list[dict] = []
         todo = [c for c in self.plan.cells if (c.robot, c.method, c.backend) not in done_cells]
         self.progress("start", {"total": len(self.plan.cells), "already": len(self.plan.cells) - len(todo),
-                                "run_id": self.plan.run_id})
+                                "run_id": self.plan.run_id, "repaired": self.store.repaired})
         for robot in dict.fromkeys(c.robot for c in todo):
             written += self._time_pinocchio(robot)
         killed: dict[tuple[str, str, str], tuple[int, str]] = {}       # (family, method, backend) -> (N, status)
-        running: dict[cf.Future, EvalCell] = {}
         with cf.ThreadPoolExecutor(self.jobs, thread_name_prefix="eombench-evaluate") as pool:
             while todo or running:
                 while todo and len(running) < self.jobs:
@@ -318,9 +330,9 @@ class EvalRunner:
                     family, size = _family(cell.robot)
                     stop = killed.get((family, cell.method, cell.backend)) if family else None
                     if stop is not None and size > stop[0]:
-                        rows = [self._write({**self._base(cell.robot, cell.method, cell.backend, size),
-                                             "function": "*", "build": "*", "status": "skipped",
-                                             "error": f"not run: {family}:{stop[0]} was killed ({stop[1]}) before"})]
+                        rows = self._record([{**self._base(cell.robot, cell.method, cell.backend, size),
+                                              "function": "*", "build": "*", "status": "skipped",
+                                              "error": f"not run: {family}:{stop[0]} was killed ({stop[1]}) before"}])
                         written += rows
                         self.progress("finished", {"cell": cell, "rows": rows})
                         continue
@@ -346,6 +358,18 @@ class EvalRunner:
         return written
 
 
+def complete_cells(rows: list[dict]) -> set[tuple[str, str, str]]:
+    """The ``(robot, method, backend)`` of the cells some run wrote whole: as many rows of that run as
+    its rows' ``cell_rows`` says (rows of stores written before ``cell_rows`` count as whole)."""
+    counts: dict[tuple, int] = {}
+    expected: dict[tuple, int] = {}
+    for row in rows:
+        key = (row.get("robot"), row.get("method"), row.get("backend"), row.get("run_id"))
+        counts[key] = counts.get(key, 0) + 1
+        expected[key] = row.get("cell_rows") or 1
+    return {key[:3] for key, n in counts.items() if n >= expected[key]}
+
+
 def _family(robot: str) -> tuple[str | None, int]:
     """``("chain", N)`` of ``chain:N[:SEED]`` (the seed is part of the family), else ``(None, 0)``."""
     parts = robot.split(":")
@@ -366,8 +390,15 @@ def load_frame(folder):
     path = Path(folder) / FILENAME
     if not path.exists():
         return pd.DataFrame()
-    frame = pd.read_json(path, lines=True)
-    return frame.drop_duplicates(list(KEY), keep="last") if not frame.empty else frame
+    rows, problems = read_records(path)
+    kept = [row for row in rows if all(k in row for k in KEY)]
+    if len(kept) < len(rows):
+        problems.append(f"{path}: {len(rows) - len(kept)} rows lack {', '.join(KEY)} (not rows of 'eombench "
+                        "evaluate'); skipped")
+    frame = pd.DataFrame(kept)
+    frame = frame.drop_duplicates(list(KEY), keep="last") if not frame.empty else frame
+    frame.attrs["problems"] = problems
+    return frame
 
 
 def best_table(frame):

@@ -1,10 +1,17 @@
-"""Cross-check of the reference engines: do Pinocchio, MuJoCo and PyBullet agree on a robot?
+"""Cross-check of the reference engines: do Pinocchio, MuJoCo, PyBullet and Drake agree on a robot?
 
 Before an engine can judge a method, the engines must agree with each other.
 :func:`cross_check` evaluates every engine at the same seeded random states
 (:func:`~eombench.benchmarks.states.random_states`) and reports, for every pair
 of engines and each term of (10.9) -- ``M``, ``h = C q̇`` and ``g`` -- the largest
 :func:`~eombench.benchmarks.compare.relative_difference` over the states.
+
+An engine that cannot take the robot at all (:meth:`~.engines.base.ReferenceEngine.limit_exceeded`:
+PyBullet reads at most 128 joint positions; Pinocchio's workspace for a chain of a thousand joints
+would need 65 GB; Drake, an optional library, may not be installed) is left out, with its reason
+in the report's ``skipped``, and the others are compared; with fewer than two left there is
+nothing to compare.  MuJoCo and Drake take the largest models of the catalogue (``chain:1000``),
+so there at least those two are compared.
 """
 
 from __future__ import annotations
@@ -14,13 +21,15 @@ import math
 import numbers
 from typing import Sequence
 
-from eombench.robots.model import Robot
+from eombench.robots.model import ModelError, Robot
 
 from .compare import relative_difference
 from .engines import EngineResult, get_engine
 from .states import State, random_states
 
-DEFAULT_ENGINES = ("pinocchio", "mujoco", "pybullet")
+DEFAULT_ENGINES = ("pinocchio", "mujoco", "pybullet", "drake")
+"""The engines ``eombench references`` compares, in the order of the report (the benchmark cells
+compare with :data:`~.engines.CELL_ENGINES` only)."""
 
 QUANTITIES = {"M": "M", "h": "C qd", "g": "g"}
 """The compared terms of (10.9): attribute of :class:`EngineResult` -> name shown to people."""
@@ -59,7 +68,14 @@ def cross_check(robot: Robot, states: int = 20, seed: int = 0, tol: float = 1e-9
         JSON-ready: ``robot``, ``dof``, ``states``, ``seed``, ``tol``,
         ``engines`` (list of ``{"name", "version"}``), ``pairs`` (list of
         ``{"a", "b", "max_rel_M", "max_rel_h", "max_rel_g", "ok"}``) and ``ok``
-        (all pairs agree).
+        (all pairs agree); ``skipped`` (engine name to reason) when an engine
+        could not take the robot and was left out (``engines`` and ``pairs``
+        then name the others only).
+
+    Raises
+    ------
+    ModelError
+        When fewer than two of the engines can take the robot (the reasons, in one line).
     """
     if isinstance(states, bool) or not isinstance(states, numbers.Integral) or states < 1:
         raise ValueError(f"the number of states must be a positive integer, got {states!r}")
@@ -71,6 +87,11 @@ def cross_check(robot: Robot, states: int = 20, seed: int = 0, tol: float = 1e-9
     if robot.is_parametric:
         robot = robot.numeric()
 
+    skipped = {name: why for name in engines if (why := get_engine(name).limit_exceeded(robot)) is not None}
+    engines = tuple(name for name in engines if name not in skipped)
+    if len(engines) < 2:
+        raise ModelError("; ".join(skipped.values()) + "; fewer than two engines can take it, so there is "
+                         "nothing to compare", source=robot.name)
     results = evaluate_engines(robot, random_states(robot, states, seed), engines)
     constrained = constrained_cross_check(robot, states, seed, engines) if robot.constraints else None
     pairs = []
@@ -90,6 +111,7 @@ def cross_check(robot: Robot, states: int = 20, seed: int = 0, tol: float = 1e-9
         "tol": tol,
         "engines": [{"name": name, "version": get_engine(name).version()} for name in engines],
         "pairs": pairs,
+        **({"skipped": skipped} if skipped else {}),
         **({"constrained": constrained} if constrained is not None else {}),
         "ok": all(pair["ok"] for pair in pairs) and (constrained is None or constrained["ok"]),
     }

@@ -174,9 +174,14 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
     """Run the whole check for one robot; returns the JSON-ready report."""
     from .states import random_states
 
+    from .engines import get_engine
+
     methods = methods or method_names()
     for m in methods:
         get_method(m)   # unknown or unavailable names fail before any work
+    # an engine that cannot take the robot at all (a library's or the machine's limit) is left out, said why
+    skipped = {name: why for name in engines if (why := get_engine(name).limit_exceeded(robot.numeric())) is not None}
+    engines = tuple(name for name in engines if name not in skipped)
     points = reduction.exact_points(robot, exact_states, seed)
     sampled = random_states(robot.numeric(), states, seed)
     q_states = np.array([q for q, _, _ in sampled]).reshape(len(sampled), robot.dof)
@@ -230,6 +235,7 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
         "pairs": pairs,
         "engines": engine_rows,
         "identities": identities,
+        **({"engines_skipped": skipped} if skipped else {}),
     }
     if constrained_report is not None:
         report["constrained"] = constrained_report

@@ -6,7 +6,7 @@ from typing import Annotated
 
 import typer
 
-from eombench.benchmarks.cli import CommandLineError, app, stdout_console
+from eombench.benchmarks.cli import CommandLineError, app, make_folder, stdout_console, writable_folder
 
 
 def _formats(text: str) -> list[str]:
@@ -37,13 +37,43 @@ def report_command(
     from .site import write_report
 
     chosen = _formats(formats)
-    frame = load_results(stores or ["results"])
+    folder = writable_folder(out)
+    stores = list(dict.fromkeys(stores or ["results"]))
+    frame = load_results(stores)
+    evaluated = [_evaluation_rows(path) for path in frame.attrs.get("evaluation", [])]
+    if frame.empty and not any(evaluated):
+        raise CommandLineError(f"{', '.join(stores)}: no results to report (the evaluation store is empty); run "
+                               "'eombench evaluate' (or 'bench', 'scale') into it first")
     for problem in frame.attrs.get("problems", []):
         typer.echo(f"eombench: warning: {problem}", err=True)
-    written = write_report(frame, out, chosen)
+    make_folder(folder)
+    written = write_report(frame, folder, chosen)
     console = stdout_console()
     for kind, path in written.items():
         console.print(f"{kind}: {path}")
+
+
+def _evaluation_rows(path: str) -> bool:
+    """Whether the ``evaluation.jsonl`` at ``path`` has a row; one with lines but none of them a row of
+    ``eombench evaluate`` is refused (one line) before the report is built."""
+    import json
+    from pathlib import Path
+
+    from eombench.benchmarks.evaluate import KEY
+
+    lines = [line for line in Path(path).read_text(encoding="utf-8", errors="replace").splitlines() if line.strip()]
+    for line in lines:
+        try:
+            row = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(row, dict) and all(k in row for k in KEY):
+            return True
+    if lines:
+        raise CommandLineError(f"{path}: none of its {len(lines)} lines is a row of 'eombench evaluate' (with "
+                               f"{', '.join(KEY)}); give the folder of an evaluate run, or run 'eombench evaluate' "
+                               "into it again")
+    return False
 
 
 def _teaching_robot(spec: str):
@@ -107,8 +137,10 @@ def demo_command(
     from . import demo
 
     model = _teaching_robot(robot)
+    folder = writable_folder(out)
+    make_folder(folder)                      # the last check, before the derivations
     result = demo.build(model)
-    written = demo.write_demo(result, out)
+    written = demo.write_demo(result, folder)
     typer.echo(demo.summary_text(result))
     typer.echo("")
     for kind, path in written.items():

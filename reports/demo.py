@@ -103,7 +103,7 @@ def _sample(robot, canonical_formed, n: int, tol: float, q=None, qd=None) -> dic
     """``M``, ``C q̇``, ``g`` from (10.9) and from each engine at one sample state."""
     from eombench.benchmarks import reduction
     from eombench.benchmarks.compare import relative_difference
-    from eombench.benchmarks.engines import ENGINES, get_engine
+    from eombench.benchmarks.engines import CELL_ENGINES, get_engine
 
     numeric = robot.numeric()
     q = np.array(SAMPLE_Q[:n]) if q is None else np.asarray(q, dtype=float)
@@ -111,7 +111,7 @@ def _sample(robot, canonical_formed, n: int, tol: float, q=None, qd=None) -> dic
     values = reduction.float_canonical(canonical_formed, q.reshape(1, n))
     ours = {k: v[0] for k, v in values.engine_terms(qd.reshape(1, n)).items() if k != "C"}
     engines = {}
-    for name in ENGINES:
+    for name in CELL_ENGINES:
         try:
             with get_engine(name)(numeric) as engine:
                 r = engine.evaluate(q, qd)
@@ -174,7 +174,7 @@ def _multipliers(robot, derivations: dict, state) -> dict:
     and each engine's constrained dynamics with its generalized reaction written as ``Jᵀ λ`` in our rows."""
     from eombench.benchmarks.compare import relative_difference
     from eombench.benchmarks.constrained import engine_dynamics
-    from eombench.benchmarks.engines import ENGINES, get_engine
+    from eombench.benchmarks.engines import CELL_ENGINES, get_engine
     from eombench.benchmarks.engines.base import ConstraintsUnsupported
     from eombench.benchmarks.verify import MUJOCO_CONSTRAINED_TOL, PINOCCHIO_CONSTRAINED_TOL
 
@@ -184,7 +184,7 @@ def _multipliers(robot, derivations: dict, state) -> dict:
         graph = d.formed.backend.graph(d.formed.residuals)
         methods[m] = own_kkt(graph, d.formed.robot, state)
     engines = {}
-    for name in ENGINES:
+    for name in CELL_ENGINES:
         try:
             with get_engine(name)(numeric) as engine:
                 qdd, lam, how = engine_dynamics(engine, [state])

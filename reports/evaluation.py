@@ -69,7 +69,8 @@ def load(paths):
     -------
     pandas.DataFrame
         One row per (robot, method, backend, function, build) with ``store`` and ``finished_at``;
-        empty when the stores hold no rows.
+        empty when the stores hold no rows.  Lines skipped (a row being written, damage, rows
+        without the key) are listed in ``attrs["problems"]``.
 
     Raises
     ------
@@ -78,16 +79,19 @@ def load(paths):
     """
     import pandas as pd
 
-    frames = []
+    frames, problems = [], []
     for path in paths:
         try:
             rows = load_frame(Path(path).parent)
         except ValueError as error:
             raise ResultsError(f"{path}: not a readable evaluation store ({' '.join(str(error).split())})") from None
+        problems += rows.attrs.get("problems", [])
         if not rows.empty:
             frames.append(rows.assign(store=str(path)))
     if not frames:
-        return pd.DataFrame()
+        empty = pd.DataFrame()
+        empty.attrs["problems"] = problems
+        return empty
     frame = pd.concat(frames, ignore_index=True)
     for column in COLUMNS:
         if column not in frame:
@@ -95,7 +99,9 @@ def load(paths):
     frame["finished_at"] = pd.to_datetime(frame["finished"], utc=True, errors="coerce")
     frame = frame.sort_values("finished_at", kind="stable")
     newest = frame.groupby(CELL)["run_id"].transform("last")
-    return frame[frame["run_id"] == newest].reset_index(drop=True)
+    frame = frame[frame["run_id"] == newest].reset_index(drop=True)
+    frame.attrs["problems"] = problems
+    return frame
 
 
 def cells(frame):

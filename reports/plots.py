@@ -258,6 +258,8 @@ def robot_bars(frame, robot: str):
 
 
 ENGINES = ("pinocchio", "mujoco", "pybullet")
+"""The engines the cells are compared with (their ``vs_<engine>`` columns): ``benchmarks.engines.CELL_ENGINES``,
+written out so that the report does not import the engine libraries (a test keeps the two equal)."""
 
 
 def equivalence_tables(frame, robot: str):

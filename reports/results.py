@@ -13,9 +13,9 @@ list them.  The cell key includes ``target`` (``"canonical"``: the full form a,
 before the column existed are canonical.  ``status`` is the outcome of the
 formation alone, ``check_status`` that of the harness's check and operation
 counting (rows that lack it get ``"ok"``/``"failed"`` from ``equivalent``, or
-``""``; ``check_status_derived`` says so).  A line that is not valid JSON (e.g. a truncated last line of a
-store copied while it was written) is reported in ``frame.attrs["problems"]``
-and skipped; the rest is still read.  A store that is missing or empty, or
+``""``; ``check_status_derived`` says so).  A line that is not a complete row (the last line of a store a
+run is writing now, or one torn by a killed run; see :mod:`~eombench.benchmarks.store`) is reported in
+``frame.attrs["problems"]`` and skipped; the rest is still read.  A store that is missing or empty, or
 written by a newer schema than this eombench reads, is an error that says so.
 A folder may also hold (or only hold) the store of ``eombench evaluate``,
 ``evaluation.jsonl`` (or it may be given itself): its path is listed in
@@ -25,7 +25,6 @@ A folder may also hold (or only hold) the store of ``eombench evaluate``,
 
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 from typing import Iterable
@@ -34,7 +33,7 @@ from eombench.benchmarks.cli import CommandLineError
 from eombench.benchmarks.bench import CELL_COLUMNS
 from eombench.benchmarks.cell import TARGETS  # noqa: F401 - re-exported for the report
 from eombench.benchmarks.evaluate import FILENAME as EVALUATION_FILENAME
-from eombench.benchmarks.store import FILENAME, KEY, SCHEMA_VERSION
+from eombench.benchmarks.store import FILENAME, KEY, SCHEMA_VERSION, read_records
 from eombench.methods.dag import OPERATION_KINDS
 
 STATUS_ORDER = ("ok", "timeout", "memory", "error", "skipped")
@@ -67,23 +66,15 @@ def _store_file(path: str | os.PathLike) -> Path:
 def read_rows(path: str | os.PathLike) -> tuple[list[dict], list[str]]:
     """The rows of one store and the problems met (one sentence per skipped line)."""
     path = _store_file(path)
-    rows, problems = [], []
-    lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
-    for number, line in enumerate(lines, start=1):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line)
-        except json.JSONDecodeError as error:
-            where = "the last line" if number == len(lines) else f"line {number}"
-            problems.append(f"{path}: {where} is not a complete JSON row ({error.msg}); skipped")
-            continue
-        if not isinstance(row, dict) or not all(k in row for k in KEY):
-            problems.append(f"{path}: line {number} is not a benchmark row (it lacks {', '.join(KEY)}); skipped")
+    records, problems = read_records(path)
+    rows = []
+    for number, row in enumerate(records, start=1):
+        if not all(k in row for k in KEY):
+            problems.append(f"{path}: row {number} is not a benchmark row (it lacks {', '.join(KEY)}); skipped")
             continue
         schema = row.get("schema", 1)
         if not isinstance(schema, int) or schema > SCHEMA_VERSION:
-            raise ResultsError(f"{path}: line {number} has schema version {schema}, newer than this eombench "
+            raise ResultsError(f"{path}: row {number} has schema version {schema}, newer than this eombench "
                                f"reads ({SCHEMA_VERSION}); upgrade eombench to read it")
         row["store"] = str(path)
         rows.append(row)

@@ -306,6 +306,7 @@ def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
             "table": _tau_table(tau), "literature": literature.table(), "note": literature.note(),
             "figures": [Figure("tau_operations", TAU_TITLE, plots.tau_operations_against_dof(tau))]}
     measured = evaluation.load(frame.attrs.get("evaluation", []))
+    report.problems += measured.attrs.get("problems", [])
     report.evaluation = evaluation.build(measured)
     if report.evaluation:
         report.runs += _runs(evaluation.cells(measured))

@@ -251,7 +251,8 @@ def get_robot(spec: str) -> Robot:
             raise ModelError("exists but is not a robot file (eombench reads .urdf, .xml (MJCF), .yaml, .yml and "
                              ".toml files)", source=spec)
         if not path.is_file():
-            raise ModelError("no such robot file", source=spec)
+            raise ModelError("no such robot file; check the path, or give a catalogue name (see 'eombench robots')",
+                             source=spec)
         if path.suffix.lower() not in ROBOT_FILE_SUFFIXES:
             raise ModelError(f"unsupported robot file type '{path.suffix}'; give a .urdf, .xml (MJCF), .yaml, .yml "
                              "or .toml file", source=spec)

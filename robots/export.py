@@ -5,6 +5,15 @@ geometry, fixed joints already merged, inertias in the link frame, and every
 number in full double precision (``repr`` of the float), so that Pinocchio,
 MuJoCo and PyBullet start from the same bits.
 
+Models of any depth.  The writers go through the joints in order and write the
+XML with :func:`xml_text`, which walks the element tree with an explicit stack
+(ElementTree's ``indent`` and ``tostring`` recurse once per level of nesting,
+and MJCF nests one ``<body>`` per link), so a chain of thousands of bodies is
+written like a short one.  MuJoCo's own XML parser reads at most
+:data:`MUJOCO_XML_MAX_BODY_DEPTH` nested bodies; :func:`to_mjspec` builds the
+same model as :func:`to_mjcf` through MuJoCo's model-editing API instead of
+XML, for trees deeper than that (``load_mjcf`` cannot read those back).
+
 Constraints (:attr:`Robot.constraints`).  MJCF has them all: :func:`to_mjcf`
 writes each as an ``<equality>`` on sites placed at the constraint points
 (``load_mjcf(to_mjcf(robot))`` gives the robot back).  URDF has none but
@@ -27,6 +36,66 @@ def _f(x) -> str:
 
 def _vec(v) -> str:
     return " ".join(_f(x) for x in v)
+
+
+_ATTRIBUTE_ESCAPES = (("&", "&amp;"), ("<", "&lt;"), (">", "&gt;"), ('"', "&quot;"), ("\r", "&#13;"),
+                      ("\n", "&#10;"), ("\t", "&#09;"))
+
+
+def _escape_attribute(value: str) -> str:
+    for character, entity in _ATTRIBUTE_ESCAPES:
+        value = value.replace(character, entity)
+    return value
+
+
+def xml_text(root: ET.Element, space: str = "  ") -> str:
+    """The XML text of ``root``, indented by ``space`` per level, without recursion.
+
+    The same text as ``ET.indent(root, space); ET.tostring(root, encoding="unicode")``, which
+    both recurse once per level of nesting and so stop near Python's recursion limit (about a
+    thousand levels), as an MJCF chain of a thousand bodies needs; here an explicit stack walks
+    the tree.  For the exporters' trees: elements with attributes and child elements, no text
+    (a text or tail that is not blank raises :class:`ValueError`); ``root`` is not modified.
+    """
+    parts: list[str] = []
+    stack: list[str | tuple[ET.Element, int]] = [(root, 0)]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, str):
+            parts.append(item)
+            continue
+        element, level = item
+        if (element.text or "").strip() or (element.tail or "").strip():
+            raise ValueError(f"<{element.tag}> has text; xml_text writes elements and attributes only")
+        start = "<" + element.tag + "".join(f' {key}="{_escape_attribute(value)}"' for key, value in element.items())
+        if not len(element):
+            parts.append(start + " />")
+            continue
+        parts.append(start + ">")
+        stack.append("\n" + space * level + f"</{element.tag}>")
+        indentation = "\n" + space * (level + 1)
+        for child in reversed(element):       # popped first to last, each after its indentation
+            stack.append((child, level + 1))
+            stack.append(indentation)
+    return "".join(parts)
+
+
+MUJOCO_XML_MAX_BODY_DEPTH = 496
+"""The deepest nesting of ``<body>`` elements (inside ``<mujoco><worldbody>``) that MuJoCo reads from XML.
+
+MuJoCo parses XML with tinyxml2, which refuses a document nested 500 deep (``TINYXML2_MAX_ELEMENT_DEPTH``,
+error ``XML_ELEMENT_DEPTH_EXCEEDED``); counting the document, ``<mujoco>`` and ``<worldbody>``, that leaves
+496 nested bodies (measured with MuJoCo 4.1: 496 compile, 497 do not).  :func:`to_mjspec` builds
+deeper trees without XML."""
+
+
+def body_depth(robot: Robot) -> int:
+    """How deep the moving bodies nest: the largest number of joints from the base to a link (1 for a
+    robot whose joints all hang from the base, ``n`` for a serial chain of ``n`` joints)."""
+    depth = [0] * len(robot.links)
+    for joint in robot.joints:                # parents come first (Robot's topological order)
+        depth[joint.child] = depth[joint.parent] + 1
+    return max(depth)
 
 
 def _require_numeric(robot: Robot) -> None:
@@ -69,8 +138,7 @@ def to_urdf(robot: Robot) -> str:
         lower, upper = _limits(joint)
         ET.SubElement(el, "limit", lower=_f(lower), upper=_f(upper), effort="1000", velocity="100")
         ET.SubElement(el, "dynamics", damping="0", friction="0")
-    ET.indent(root)
-    return ET.tostring(root, encoding="unicode", xml_declaration=False)
+    return xml_text(root)
 
 
 MJCF_MAX_COEFFICIENTS = 5
@@ -98,11 +166,7 @@ def to_mjcf(robot: Robot, *, solref=None, solimp=None) -> str:
     MuJoCo's defaults apply.
     """
     _require_numeric(robot)
-    for label, values, low, high in (("solref", solref, 2, 2), ("solimp", solimp, 3, 5)):
-        if values is not None and not low <= len(tuple(values)) <= high:
-            needs = f"{low}" if low == high else f"{low} to {high}"
-            raise ModelError(f"{label} needs {needs} numbers, got {len(tuple(values))}", source=robot.name,
-                             element=f"{label}=")
+    _check_solver(robot, solref, solimp)
     mj = ET.Element("mujoco", model=robot.name.replace(":", "_"))
     ET.SubElement(mj, "compiler", angle="radian", inertiafromgeom="false", autolimits="false")
     ET.SubElement(mj, "option", gravity=_vec(robot.gravity), integrator="RK4")
@@ -123,8 +187,94 @@ def to_mjcf(robot: Robot, *, solref=None, solimp=None) -> str:
         bodies[joint.child] = body
     if robot.constraints:
         _write_equalities(robot, mj, bodies, solref, solimp)
-    ET.indent(mj)
-    return ET.tostring(mj, encoding="unicode")
+    return xml_text(mj)
+
+
+def to_mjspec(robot: Robot, *, solref=None, solimp=None):
+    """The model of :func:`to_mjcf` as a ``mujoco.MjSpec``, built by MuJoCo's model-editing API.
+
+    Element for element what :func:`to_mjcf` writes (compiler and option settings, one body per
+    moving link with its explicit inertial and its joint, the sites and equalities of the
+    constraints, ``solref``/``solimp`` on every equality), with the same floats, so that
+    ``to_mjspec(robot).compile()`` and ``MjModel.from_xml_string(to_mjcf(robot))`` are the same
+    compiled model.  No XML is parsed, so the tree may nest deeper than
+    :data:`MUJOCO_XML_MAX_BODY_DEPTH`.  Needs the ``mujoco`` package, with its ``MjSpec`` API.
+    """
+    import mujoco
+
+    from .constraints import JointCoupling, LoopClosure, Weld
+
+    _require_numeric(robot)
+    _check_solver(robot, solref, solimp)
+    spec = mujoco.MjSpec()
+    spec.modelname = robot.name.replace(":", "_")
+    spec.compiler.degree = False
+    spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
+    spec.compiler.autolimits = False
+    spec.option.gravity = [float(x) for x in robot.gravity]
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
+    bodies = {0: spec.worldbody}
+    kinds = {REVOLUTE: mujoco.mjtJoint.mjJNT_HINGE, PRISMATIC: mujoco.mjtJoint.mjJNT_SLIDE}
+    for joint in robot.joints:
+        link = robot.links[joint.child]
+        J = [[float(x) for x in row] for row in link.inertia]
+        body = bodies[joint.parent].add_body(
+            name=link.name, pos=[float(x) for x in joint.origin_xyz],
+            quat=list(quaternion_from_rotation(joint.origin_rotation)), explicitinertial=True,
+            mass=float(link.mass), ipos=[float(x) for x in link.com],
+            fullinertia=[J[0][0], J[1][1], J[2][2], J[0][1], J[0][2], J[1][2]])
+        body.add_joint(name=joint.name, type=kinds[joint.type], axis=[float(x) for x in joint.axis], pos=[0, 0, 0],
+                       damping=0, armature=0, frictionloss=0, limited=mujoco.mjtLimited.mjLIMITED_FALSE)
+        bodies[joint.child] = body
+
+    solver = {}
+    if solref is not None:
+        solver["solref"] = [float(x) for x in solref]
+    if solimp is not None:    # MuJoCo's five numbers: the defaults for those not given, as its XML reader does
+        default = list(mujoco.MjSpec().add_equality().solimp)
+        solver["solimp"] = [float(x) for x in solimp] + default[len(tuple(solimp)):]
+
+    def site(name: str, link: int, point, rotation=None) -> str:
+        attributes = {"name": name, "pos": [float(x) for x in point]}
+        if rotation is not None:
+            attributes["quat"] = list(quaternion_from_rotation(rotation))
+        bodies[link].add_site(**attributes)
+        return name
+
+    for c in robot.constraints:
+        if isinstance(c, JointCoupling):
+            equality = spec.add_equality(name=c.name, type=mujoco.mjtEq.mjEQ_JOINT,
+                                         name1=robot.joints[c.joint].name, name2=robot.joints[c.leader].name,
+                                         **solver)
+            coefficients = _coupling_coefficients(robot, c)
+            equality.data = coefficients + list(equality.data)[len(coefficients):]   # polycoef, then the defaults
+        elif isinstance(c, (Weld, LoopClosure)):
+            weld = isinstance(c, Weld)
+            s1 = site(f"{c.name}_site1", c.body1, c.point1, c.rotation1 if weld else None)
+            s2 = site(f"{c.name}_site2", c.body2, c.point2, c.rotation2 if weld else None)
+            spec.add_equality(name=c.name, type=mujoco.mjtEq.mjEQ_WELD if weld else mujoco.mjtEq.mjEQ_CONNECT,
+                              objtype=mujoco.mjtObj.mjOBJ_SITE, name1=s1, name2=s2, **solver)
+        else:
+            raise ModelError(f"constraint kind '{getattr(c, 'kind', type(c).__name__)}' has no MJCF form",
+                             source=robot.name, element=f"constraint '{c.name}'")
+    return spec
+
+
+def _check_solver(robot: Robot, solref, solimp) -> None:
+    for label, values, low, high in (("solref", solref, 2, 2), ("solimp", solimp, 3, 5)):
+        if values is not None and not low <= len(tuple(values)) <= high:
+            needs = f"{low}" if low == high else f"{low} to {high}"
+            raise ModelError(f"{label} needs {needs} numbers, got {len(tuple(values))}", source=robot.name,
+                             element=f"{label}=")
+
+
+def _coupling_coefficients(robot: Robot, c) -> list[float]:
+    """MuJoCo's five ``polycoef`` of a joint coupling; a coupling of higher degree has no MJCF form."""
+    if len(c.coefficients) > MJCF_MAX_COEFFICIENTS:
+        raise ModelError(f"a coupling of degree {len(c.coefficients) - 1} has no MJCF form: MuJoCo's "
+                         f"polycoef takes at most {MJCF_MAX_COEFFICIENTS} coefficients (degree 4)",
+                         source=robot.name, element=f"constraint '{c.name}'")
+    return [float(x) for x in c.coefficients] + [0.0] * (MJCF_MAX_COEFFICIENTS - len(c.coefficients))
 
 
 def _write_equalities(robot: Robot, mj: ET.Element, bodies: dict, solref, solimp) -> None:
@@ -151,11 +301,7 @@ def _write_equalities(robot: Robot, mj: ET.Element, bodies: dict, solref, solimp
     for c in robot.constraints:
         el = f"constraint '{c.name}'"
         if isinstance(c, JointCoupling):
-            if len(c.coefficients) > MJCF_MAX_COEFFICIENTS:
-                raise ModelError(f"a coupling of degree {len(c.coefficients) - 1} has no MJCF form: MuJoCo's "
-                                 f"polycoef takes at most {MJCF_MAX_COEFFICIENTS} coefficients (degree 4)",
-                                 source=robot.name, element=el)
-            coefficients = [float(x) for x in c.coefficients] + [0.0] * (MJCF_MAX_COEFFICIENTS - len(c.coefficients))
+            coefficients = _coupling_coefficients(robot, c)
             ET.SubElement(equality, "joint", name=c.name, joint1=robot.joints[c.joint].name,
                           joint2=robot.joints[c.leader].name, polycoef=_vec(coefficients), **solver)
         elif isinstance(c, Weld):

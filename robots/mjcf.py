@@ -72,6 +72,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .export import MUJOCO_XML_MAX_BODY_DEPTH
 from .model import (FIXED, PRISMATIC, REVOLUTE, Joint, Link, ModelError, Robot,
                     merge_fixed_joints_with_placements, validate)
 
@@ -130,6 +131,11 @@ def load_mjcf(source: str | os.PathLike, *, name: str | None = None) -> Robot:
                  else mujoco.MjModel.from_xml_path(path))
     except ValueError as exc:
         message = "; ".join(line.strip() for line in str(exc).splitlines() if line.strip())
+        if "XML_ELEMENT_DEPTH_EXCEEDED" in message:
+            raise ModelError(f"MuJoCo cannot read the file: its elements nest {_nesting_depth(text)} deep, and "
+                             f"MuJoCo's XML parser stops at {_TINYXML_MAX_DEPTH} ({MUJOCO_XML_MAX_BODY_DEPTH} nested "
+                             "<body> elements in <mujoco><worldbody>); a tree that deep has no MJCF that MuJoCo reads "
+                             "(URDF has no such limit)", source=where) from None
         raise ModelError(f"MuJoCo cannot compile the model: {message}", source=where) from None
     return _Reader(mujoco, model, where).robot(name)
 
@@ -150,6 +156,29 @@ def _read(source) -> tuple[bytes, str | None, str]:
         return Path(path).read_bytes(), str(path), str(path)
     except OSError as exc:
         raise ModelError(f"cannot read the MJCF file: {exc.strerror or exc}", source=str(path)) from None
+
+
+_TINYXML_MAX_DEPTH = 500
+"""tinyxml2's ``TINYXML2_MAX_ELEMENT_DEPTH``, counting the document itself (see
+:data:`~eombench.robots.export.MUJOCO_XML_MAX_BODY_DEPTH`)."""
+
+
+def _nesting_depth(text: bytes) -> int:
+    """How deep the elements of the XML ``text`` nest (``<a><b/></a>``: 2), read by expat without recursion;
+    the depth reached before a parse error, if there is one."""
+    import xml.etree.ElementTree as ET
+
+    depth = deepest = 0
+    parser = ET.XMLPullParser(events=("start", "end"))
+    try:
+        parser.feed(text)
+        parser.close()
+    except ET.ParseError:
+        pass
+    for event, _ in parser.read_events():
+        depth += 1 if event == "start" else -1
+        deepest = max(deepest, depth)
+    return deepest
 
 
 def _check_root(text: bytes, where: str) -> None:

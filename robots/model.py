@@ -590,7 +590,8 @@ def validate(robot: Robot) -> Robot:
     """Check the invariants of :class:`Robot`; return it unchanged or raise :class:`ModelError`."""
     src = robot.source or robot.name
     if not robot.joints:
-        raise ModelError("the robot has no moving joint", source=src)
+        raise ModelError("the robot has no moving joint; give a model with at least one revolute or prismatic "
+                         "joint", source=src)
     for k, j in enumerate(robot.joints):
         el = f"joint '{j.name}'"
         if j.type not in (REVOLUTE, PRISMATIC):

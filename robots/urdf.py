@@ -60,6 +60,8 @@ _URDF_JOINT_TYPES = (*_MOVING_TYPES, FIXED, *_MULTI_DOF_TYPES)
 _XACRO_NAMESPACES = ("{http://www.ros.org/wiki/xacro}", "{http://ros.org/wiki/xacro}")
 _DECIMAL = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _STRING_SOURCE = "<string>"
+_NAMED_FIXED_LINKS = 5
+"""A message about a merged body names this many of its fixed links, then says how many more."""
 _XML_ERROR_HINTS = {
     expat.errors.codes[expat.errors.XML_ERROR_MISPLACED_XML_PI]:
         "; the <?xml ...?> declaration must be the very first text of the file (remove what is before it)",
@@ -459,8 +461,11 @@ class _URDFReader:
         """A body (a link and the links fixed to it) needs finite mass properties,
         and physical ones if it moves (the base's are never used)."""
         element = f"link '{link.name}'"
-        if len(members) > 1:
-            element += f" (with fixed link{'s' * (len(members) > 2)} {', '.join(map(repr, members[1:]))})"
+        fixed = members[1:]
+        if fixed:
+            named = ", ".join(map(repr, fixed[:_NAMED_FIXED_LINKS]))
+            more = f" and {len(fixed) - _NAMED_FIXED_LINKS} more" if len(fixed) > _NAMED_FIXED_LINKS else ""
+            element += f" (with fixed link{'s' * (len(fixed) > 1)} {named}{more})"
         if moving and not inertial_given.intersection(members):
             raise self.error(element, "is moved by a joint but has no <inertial>; add <inertial> with <mass> "
                                       "and <inertia>, or lock its joint with fixed=")
@@ -472,13 +477,26 @@ class _URDFReader:
 
 
 def _merged_members(root_link: str, specs: list[_JointSpec]) -> dict[str, list[str]]:
-    """For every link that stays after merging: itself, then the links fixed to it."""
+    """For every link that stays after merging: itself, then the links fixed to it.
+
+    Each link's carrier (the first link up its parent joints that a moving joint moves, or the root)
+    is found once: a walk up stops at the first link whose carrier is known and gives the links it
+    passed the same one, so a stack of thousands of fixed frames costs linear time, not quadratic.
+    """
     parent_joint = {spec.child: spec for spec in specs}
+    carriers: dict[str, str] = {root_link: root_link}
 
     def carrier(name: str) -> str:
-        while name != root_link and parent_joint[name].joint.type == FIXED:
+        path = []
+        while name not in carriers:
+            if parent_joint[name].joint.type != FIXED:
+                carriers[name] = name
+                break
+            path.append(name)
             name = parent_joint[name].parent
-        return name
+        for passed in path:
+            carriers[passed] = carriers[name]
+        return carriers[name]
 
     members: dict[str, list[str]] = {}
     for name in [root_link, *parent_joint]:

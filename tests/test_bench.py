@@ -21,7 +21,7 @@ from eombench.benchmarks import bench
 from eombench.benchmarks.bench import Cell, Plan, Runner, execute, fit_exponent, fit_growth, judge, scale_summary
 from eombench.benchmarks.cli import app
 from eombench.benchmarks.cli_bench import parse_sizes
-from eombench.benchmarks.store import Store, load
+from eombench.benchmarks.store import Store, load, read_records
 
 REQUIRED_COLUMNS = ["robot", "dof", "method", "backend", "repetition", "status", "equations_s", "canonical_s",
                     "peak_rss_mb", "ops_before_cse", "ops_after_cse", "equivalent", "python", "platform", "cpu",
@@ -255,8 +255,10 @@ def test_a_run_killed_with_sigkill_keeps_every_finished_cell_and_the_rerun_runs_
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     kept = store.read_text()
-    finished = [json.loads(line) for line in kept.splitlines()]
-    assert 3 <= len(finished) < total
+    # SIGKILL can land inside the write of a row: that torn last line is skipped, said, and set aside
+    kept = kept[:kept.rfind("\n") + 1]
+    finished, problems = read_records(store)
+    assert 3 <= len(finished) < total and len(problems) <= 1
     gone, alive = psutil.wait_procs(cells, timeout=5)
     assert not alive, "a cell process outlived its killed parent"
 

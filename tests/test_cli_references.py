@@ -31,7 +31,8 @@ runner = CliRunner()
 
 REPORT_KEYS = {"robot", "dof", "states", "seed", "tol", "engines", "pairs", "ok"}
 PAIR_KEYS = {"a", "b", "max_rel_M", "max_rel_h", "max_rel_g"}
-ENGINE_PAIRS = list(itertools.combinations(("pinocchio", "mujoco", "pybullet"), 2))
+ENGINE_NAMES = ("pinocchio", "mujoco", "pybullet", "drake")
+ENGINE_PAIRS = list(itertools.combinations(ENGINE_NAMES, 2))
 
 
 def run(*args: str):
@@ -66,7 +67,7 @@ def test_cross_check_report_shape_and_agreement():
     assert set(report) == REPORT_KEYS
     assert (report["robot"], report["dof"], report["states"], report["seed"], report["tol"]) == (
         "spatial_rpr", 3, 4, 3, 1e-9)
-    assert [engine["name"] for engine in report["engines"]] == ["pinocchio", "mujoco", "pybullet"]
+    assert [engine["name"] for engine in report["engines"]] == list(ENGINE_NAMES)
     assert [(pair["a"], pair["b"]) for pair in report["pairs"]] == ENGINE_PAIRS
     for pair in report["pairs"]:
         assert PAIR_KEYS <= set(pair)
@@ -80,17 +81,18 @@ def test_cross_check_finds_a_wrong_engine(monkeypatch):
     monkeypatch.setitem(ENGINES, "pybullet", PerturbedMassMatrix)
     report = cross_check(spatial_chain(), states=3)
     by_pair = {(pair["a"], pair["b"]): pair for pair in report["pairs"]}
-    assert by_pair["pinocchio", "mujoco"]["ok"]
-    for other in ("pinocchio", "mujoco"):
-        pair = by_pair[other, "pybullet"]
+    assert by_pair["pinocchio", "mujoco"]["ok"] and by_pair["pinocchio", "drake"]["ok"]
+    assert by_pair["mujoco", "drake"]["ok"]
+    wrong = [("pinocchio", "pybullet"), ("mujoco", "pybullet"), ("pybullet", "drake")]
+    for a, b in wrong:
+        pair = by_pair[a, b]
         # (1 + ε) M against M: relative difference ε / (1 + ε)
         assert pair["max_rel_M"] == pytest.approx(1e-6 / (1 + 1e-6), rel=1e-9)
         assert pair["max_rel_h"] < 1e-12 and pair["max_rel_g"] < 1e-12
         assert not pair["ok"]
     assert report["ok"] is False
     assert disagreements(report) == [
-        f"{other} and pybullet disagree on M: largest relative difference 1e-06 > tol 1e-09"
-        for other in ("pinocchio", "mujoco")]
+        f"{a} and {b} disagree on M: largest relative difference 1e-06 > tol 1e-09" for a, b in wrong]
 
 
 @pytest.mark.parametrize("arguments, message", [
@@ -117,7 +119,7 @@ def test_references_json_on_a_catalogue_robot():
     assert (report["robot"], report["dof"], report["states"], report["seed"]) == ("planar_2r", 2, 3, 5)
     assert report["engines"] == [{"name": name, "version": importlib.metadata.version(distribution)}
                                  for name, distribution in (("pinocchio", "pin"), ("mujoco", "mujoco"),
-                                                            ("pybullet", "pybullet"))]
+                                                            ("pybullet", "pybullet"), ("drake", "drake"))]
     assert [(pair["a"], pair["b"]) for pair in report["pairs"]] == ENGINE_PAIRS
     assert report["ok"] is True
     assert report == cross_check(get_robot("planar_2r"), states=3, seed=5)
@@ -140,8 +142,8 @@ def test_references_exits_1_and_names_the_pair_and_the_term(monkeypatch):
     assert result.exit_code == 1
     assert json.loads(result.stdout)["ok"] is False
     assert result.stderr.splitlines() == [
-        f"eombench: {other} and pybullet disagree on M: largest relative difference 1e-06 > tol 1e-09"
-        for other in ("pinocchio", "mujoco")]
+        f"eombench: {a} and {b} disagree on M: largest relative difference 1e-06 > tol 1e-09"
+        for a, b in (("pinocchio", "pybullet"), ("mujoco", "pybullet"), ("pybullet", "drake"))]
     table = run("references", "chain:3", "--states", "2")
     assert table.exit_code == 1
     assert "DISAGREE" in table.stdout and "pinocchio and pybullet disagree on M" in table.stdout
@@ -191,6 +193,27 @@ def test_an_engine_that_does_not_import_is_reported_in_one_line(monkeypatch):
         placeholder(spatial_chain())
     monkeypatch.setitem(ENGINES, "mujoco", placeholder)
     assert_one_line_error(run("references", "chain:2"), "reference engine 'mujoco' is not available")
+
+
+def test_drake_not_installed_is_left_out_with_its_reason(monkeypatch):
+    """Drake is optional (the ``peers`` extra): without it, the other three are compared and the report says why
+    Drake is not there; with only one other engine left, the one line names both reasons."""
+    from eombench.benchmarks.engines import _engine_class, pinocchio_engine
+
+    placeholder = _engine_class("drake", "no_such_engine_module", "DrakeEngine", "drake", optional=True)
+    monkeypatch.setitem(ENGINES, "drake", placeholder)
+    result = run("references", "chain:3", "--states", "2", "--json")
+    assert result.exit_code == 0, result.output
+    report = json.loads(result.stdout)
+    assert [engine["name"] for engine in report["engines"]] == ["pinocchio", "mujoco", "pybullet"]
+    assert list(report["skipped"]) == ["drake"] and report["ok"] is True
+    assert "reference engine 'drake' is not available" in report["skipped"]["drake"]
+    assert "pip install drake" in report["skipped"]["drake"]
+    assert "drake: left out (" in run("references", "chain:3", "--states", "2").stdout
+    monkeypatch.setattr(pinocchio_engine, "available_memory", lambda: 24_000_000_000)
+    assert_one_line_error(run("references", "chain:1000"), "pinocchio cannot take a model of 1000",
+                          "pybullet cannot take a model of 1000", "reference engine 'drake' is not available",
+                          "fewer than two engines can take it")
 
 
 def test_main_returns_the_exit_status(capsys):

@@ -1,6 +1,6 @@
 """The reference engines: agreement with each other, identities of (10.9), closed forms.
 
-Every test compares independent computations: three engines with each other,
+Every test compares independent computations: four engines with each other,
 Pinocchio's Coriolis matrix with its own RNEA and with finite differences of its
 CRBA, and all engines with equations of motion derived by hand.
 """
@@ -15,7 +15,7 @@ import pytest
 import sympy as sp
 
 from eombench.benchmarks.compare import relative_difference
-from eombench.benchmarks.engines import ENGINES, ReferenceEngine, get_engine
+from eombench.benchmarks.engines import CELL_ENGINES, ENGINES, ReferenceEngine, get_engine
 from eombench.benchmarks.engines.pybullet_engine import PyBulletEngine, pybullet
 from eombench.benchmarks.references import evaluate_engines
 from eombench.benchmarks.states import random_states
@@ -25,7 +25,7 @@ from eombench.robots.model import Link, Robot
 from handmade_robots import (GRAVITY, PLANAR_2R, branching_tree, pendulum, planar_2r, planar_2r_closed_form,
                              random_chain, slider, spatial_chain)
 
-ENGINE_NAMES = ("pinocchio", "mujoco", "pybullet")
+ENGINE_NAMES = ("pinocchio", "mujoco", "pybullet", "drake")
 TOL = 1e-9
 
 HANDMADE = {
@@ -53,7 +53,7 @@ def assert_engines_agree(robot: Robot, states) -> None:
 # The registry and the interface
 # ---------------------------------------------------------------------------
 
-def test_registry_names_its_three_engines():
+def test_registry_names_its_four_engines():
     assert tuple(ENGINES) == ENGINE_NAMES
     for name, engine_class in ENGINES.items():
         assert issubclass(engine_class, ReferenceEngine)
@@ -63,8 +63,17 @@ def test_registry_names_its_three_engines():
 
 
 def test_unknown_engine_name_lists_the_known_ones():
-    with pytest.raises(ValueError, match="unknown reference engine 'drake'.*pinocchio, mujoco, pybullet"):
-        get_engine("drake")
+    with pytest.raises(ValueError, match="unknown reference engine 'bullet'.*pinocchio, mujoco, pybullet, drake"):
+        get_engine("bullet")
+
+
+def test_the_cells_compare_with_pinocchio_mujoco_and_pybullet_only():
+    """Drake is a reference of ``eombench references``; the cells' ``vs_<engine>`` columns (and the report's
+    plots of them) are those of the three other engines."""
+    from eombench.reports import plots
+
+    assert CELL_ENGINES == ("pinocchio", "mujoco", "pybullet") == plots.ENGINES
+    assert set(CELL_ENGINES) < set(ENGINES)
 
 
 @pytest.mark.parametrize("name", ENGINE_NAMES)
@@ -138,7 +147,7 @@ def test_engines_agree_on_catalogue_robots(spec):
 
 
 def test_tree_coordinates_are_mapped_back_to_the_robot_joint_order():
-    """Pinocchio, MuJoCo and PyBullet number the tree depth-first, the robot breadth-first; after
+    """Pinocchio, MuJoCo, PyBullet and Drake number the tree depth-first, the robot breadth-first; after
     mapping, the engines agree entry by entry (a wrong mapping would permute rows of M, h and g)."""
     robot = branching_tree()
     for name in ENGINE_NAMES:

@@ -57,7 +57,7 @@ def test_a_truncated_last_line_is_reported_and_skipped(store, tmp_path):
     broken.write_text((store / "results.jsonl").read_text() + '{"robot": "planar_2r", "meth')
     frame = load_results(broken)
     assert len(frame) == len(load_results(store))
-    assert frame.attrs["problems"] and "the last line is not a complete JSON row" in frame.attrs["problems"][0]
+    assert frame.attrs["problems"] and "the last line is an incomplete row" in frame.attrs["problems"][0]
 
 
 @pytest.mark.parametrize("content, message", [

@@ -8,7 +8,7 @@ In robotics notation the handout's form (10.9) reads
 
 with ``M = [a_αγ]`` (10.8), ``(C q̇)_γ = Σ_αβ Γ_αβ,γ q̇^α q̇^β`` (10.6) and
 ``g = −Q|_{τ=0}`` (10.10).  A reference engine is a numeric rigid-body library
-(Pinocchio, MuJoCo, PyBullet) that returns these three quantities at a state;
+(Pinocchio, MuJoCo, PyBullet, Drake) that returns these three quantities at a state;
 the methods of :mod:`eombench.methods` are checked against them.
 
 Every engine reads the robot only through the meshless exporters
@@ -78,6 +78,39 @@ class ConstraintsUnsupported(NotImplementedError):
     """The engine cannot take this robot's constraints (said in one line)."""
 
 
+class EngineLimitExceeded(RuntimeError):
+    """The engine cannot take this robot at all: a limit of the library, or of the machine for it (said in one
+    line, with the figures; :meth:`ReferenceEngine.limit_exceeded`), found before the engine is asked to build
+    a model it cannot hold or would evaluate wrongly."""
+
+
+def available_memory() -> int | None:
+    """Bytes this process can still allocate: the machine's available memory (``MemAvailable``), lowered to
+    what is left under ``RLIMIT_DATA`` and ``RLIMIT_AS`` where those are set; ``None`` where the system does
+    not say (no ``/proc``)."""
+    import resource
+
+    fields = {}
+    for path in ("/proc/meminfo", "/proc/self/status"):
+        try:
+            with open(path) as file:
+                for line in file:
+                    key, _, value = line.partition(":")
+                    parts = value.split()
+                    if len(parts) == 2 and parts[1] == "kB":
+                        fields[key] = int(parts[0]) * 1024
+        except OSError:
+            return None
+    if "MemAvailable" not in fields:
+        return None
+    available = fields["MemAvailable"]
+    for limit, used in ((resource.RLIMIT_DATA, "VmData"), (resource.RLIMIT_AS, "VmSize")):
+        soft, _ = resource.getrlimit(limit)
+        if soft != resource.RLIM_INFINITY and used in fields:
+            available = min(available, max(0, soft - fields[used]))
+    return available
+
+
 class ReferenceEngine(abc.ABC):
     """A numeric rigid-body library that evaluates the terms of (10.9).
 
@@ -97,7 +130,7 @@ class ReferenceEngine(abc.ABC):
     """
 
     name: ClassVar[str]
-    """Registry name: ``'pinocchio'``, ``'mujoco'`` or ``'pybullet'``."""
+    """Registry name: ``'pinocchio'``, ``'mujoco'``, ``'pybullet'`` or ``'drake'``."""
 
     distribution: ClassVar[str]
     """The Python distribution that provides the engine (for its version)."""
@@ -105,6 +138,9 @@ class ReferenceEngine(abc.ABC):
     def __init__(self, robot: Robot):
         if robot.is_parametric:
             robot = robot.numeric()
+        reason = self.limit_exceeded(robot)
+        if reason is not None:
+            raise EngineLimitExceeded(reason)
         self.robot: Robot = validate(robot)
         self.dof: int = robot.dof
         index = np.asarray(self._load(self.robot), dtype=int)
@@ -136,6 +172,13 @@ class ReferenceEngine(abc.ABC):
         return None
 
     # -- the interface -------------------------------------------------------
+    @classmethod
+    def limit_exceeded(cls, robot: Robot) -> str | None:
+        """Why this engine cannot take ``robot`` at all (a limit of the library, or of the machine for it),
+        in one line, or ``None``; asked before a model is built (the constructor raises
+        :class:`EngineLimitExceeded` with it), so callers can leave the engine out beforehand."""
+        return None
+
     @classmethod
     def version(cls) -> str:
         """Version of the installed library, e.g. ``'4.1.0'`` (``'unknown'`` if not recorded)."""

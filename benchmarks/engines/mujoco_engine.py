@@ -15,21 +15,38 @@ about ``(1 − d)/d`` relative; ``q̈ = qacc`` and the generalized reaction ``qf
 ``mj_forward`` with ``qfrc_applied = τ``.
 
 MuJoCo's ``qfrc_bias`` is ``C(q, q̇) q̇ + g(q)``; splitting it with a gravity-free
-model avoids subtracting two large numbers.  The model comes from
+copy of the model avoids subtracting two large numbers.  The model comes from
 :func:`~eombench.robots.export.to_mjcf`: no geoms (so no contacts), no armature,
 damping, friction loss or limits, so MuJoCo adds nothing to (10.9); this is
 checked when the model is loaded.
+
+Deep trees.  MuJoCo reads XML with a parser that stops at
+:data:`~eombench.robots.export.MUJOCO_XML_MAX_BODY_DEPTH` nested bodies, and MJCF nests one body per
+link, so a chain of more joints than that has no MJCF MuJoCo can read.  Such a robot is handed over as
+:func:`~eombench.robots.export.to_mjspec`, the same model built through MuJoCo's model-editing API
+(compiled, it is the model of the MJCF to the last bit; the tests compare every array).
 """
 
 from __future__ import annotations
 
+import copy
+
 import mujoco
 import numpy as np
 
-from eombench.robots.export import to_mjcf
+from eombench.robots.export import MUJOCO_XML_MAX_BODY_DEPTH, body_depth, to_mjcf, to_mjspec
 from eombench.robots.model import ModelError, Robot
 
 from .base import ReferenceEngine
+
+
+def compile_model(robot: Robot, **solver) -> "mujoco.MjModel":
+    """MuJoCo's compiled model of ``robot``: its MJCF (:func:`~eombench.robots.export.to_mjcf`), or, for a tree
+    nested deeper than MuJoCo's XML parser reads, the same model built by :func:`~eombench.robots.export.to_mjspec`.
+    ``solver``: ``solref`` and ``solimp`` for every equality."""
+    if body_depth(robot) <= MUJOCO_XML_MAX_BODY_DEPTH:
+        return mujoco.MjModel.from_xml_string(to_mjcf(robot, **solver))
+    return to_mjspec(robot, **solver).compile()
 
 
 def _dense_mass_matrix(model: "mujoco.MjModel", data: "mujoco.MjData") -> np.ndarray:
@@ -59,10 +76,9 @@ class MujocoEngine(ReferenceEngine):
     distribution = "mujoco"
 
     def _load(self, robot: Robot) -> list[int]:
-        mjcf = to_mjcf(robot)
-        self.model = mujoco.MjModel.from_xml_string(mjcf)
+        self.model = compile_model(robot)
         self.model.opt.gravity[:] = np.asarray(robot.gravity, dtype=float)
-        self.model_without_gravity = mujoco.MjModel.from_xml_string(mjcf)
+        self.model_without_gravity = copy.copy(self.model)      # a deep copy (mj_copyModel)
         self.model_without_gravity.opt.gravity[:] = 0.0
         self.data = mujoco.MjData(self.model)
         self.data_without_gravity = mujoco.MjData(self.model_without_gravity)
@@ -118,8 +134,7 @@ class MujocoEngine(ReferenceEngine):
 
     def _constrained_dynamics(self, q, qd, tau):
         if not hasattr(self, "_constrained_model"):
-            mjcf = to_mjcf(self.robot, solref=STIFF_SOLREF, solimp=STIFF_SOLIMP)
-            self._constrained_model = mujoco.MjModel.from_xml_string(mjcf)
+            self._constrained_model = compile_model(self.robot, solref=STIFF_SOLREF, solimp=STIFF_SOLIMP)
             self._constrained_model.opt.gravity[:] = np.asarray(self.robot.gravity, dtype=float)
             self._constrained_model.opt.timestep = 1e-4
             self._constrained_data = mujoco.MjData(self._constrained_model)

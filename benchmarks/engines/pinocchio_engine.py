@@ -17,7 +17,16 @@ dynamics ``forwardDynamics(q, v, τ, J, J̇ q̇)`` (it solves ``J q̈ = −J̇ q
 
 The velocity term comes from a gravity-free model rather than from
 ``nonLinearEffects − g``, so that it is not the small difference of two large
-numbers when gravity dominates.
+numbers when gravity dominates.  Both models share one ``pin.Data`` (a workspace
+that every algorithm used here fills afresh).
+
+Size.  A ``pin.Data`` holds, whatever is computed, tensors of second-order
+derivatives of ``nv × nv × nv`` entries: measured with Pinocchio 4.1 for nv = 200
+to 400, one takes 33 · nv³ bytes once built (four such tensors of doubles) and
+twice that, 65 · nv³, at the peak while it is built — 1 GB at nv = 250, 65 GB at
+nv = 1000 (:data:`DATA_PEAK_BYTES_PER_NV3`).  A robot whose ``Data`` would not fit in
+the memory available is refused in one line (:meth:`PinocchioEngine.limit_exceeded`)
+before Pinocchio tries (the operating system would kill the process instead).
 """
 
 from __future__ import annotations
@@ -28,7 +37,10 @@ import pinocchio as pin
 from eombench.robots.export import to_urdf
 from eombench.robots.model import ModelError, Robot
 
-from .base import ReferenceEngine
+from .base import ReferenceEngine, available_memory
+
+DATA_PEAK_BYTES_PER_NV3 = 66
+"""Peak bytes per ``nv³`` while a ``pin.Data`` is built (measured 65.4 to 67.2 for nv = 200 to 400)."""
 
 
 class PinocchioEngine(ReferenceEngine):
@@ -37,13 +49,24 @@ class PinocchioEngine(ReferenceEngine):
     name = "pinocchio"
     distribution = "pin"
 
+    @classmethod
+    def limit_exceeded(cls, robot: Robot) -> str | None:
+        """A robot whose ``pin.Data`` would need more memory than is available (the operating system would
+        kill the process while Pinocchio builds it)."""
+        nv = robot.dof                      # one coordinate per revolute or prismatic joint (checked in _load)
+        needed, available = DATA_PEAK_BYTES_PER_NV3 * nv ** 3, available_memory()
+        if available is None or needed <= available:
+            return None
+        return (f"pinocchio cannot take a model of {nv} coordinates: Pinocchio's Data holds nv x nv x nv tensors of "
+                f"second-order derivatives, about {needed / 1e9:.3g} GB to build for nv = {nv}, and "
+                f"{available / 1e9:.3g} GB of memory are available")
+
     def _load(self, robot: Robot) -> list[int]:
         self.model = pin.buildModelFromXML(to_urdf(robot))
         self.model.gravity = pin.Motion(np.asarray(robot.gravity, dtype=float), np.zeros(3))
         self.model_without_gravity = self.model.copy()
         self.model_without_gravity.gravity = pin.Motion.Zero()
-        self.data = self.model.createData()
-        self.data_without_gravity = self.model_without_gravity.createData()
+        self.data = self.data_without_gravity = self.model.createData()
         if not self.model.nq == self.model.nv == robot.dof:
             raise ModelError(f"Pinocchio built a model with nq = {self.model.nq}, nv = {self.model.nv} from the "
                              f"exported URDF; expected {robot.dof} (one coordinate per joint)", source=robot.name)

@@ -24,6 +24,13 @@ bodies, and nothing left for Bullet to diagonalize.  The fixed base, whose mass
 properties do not enter (10.9), is handed over massless: with a rotated
 inertial frame on the base, Bullet rotates gravity by it.
 
+Size.  PyBullet's commands carry at most :data:`MAX_DEGREE_OF_FREEDOM` joint positions (128, the size of
+the arrays in its command structures, ``MAX_DEGREE_OF_FREEDOM`` of ``SharedMemoryPublic.h``), and it does not
+say so: measured with PyBullet 3.2.7 on random chains of 129 to 300 joints, ``calculateInverseDynamics`` takes
+every position past the 128th as zero (``g`` equals Pinocchio's at ``q`` with those zeroed, to 1e-14) and
+``calculateMassMatrix`` takes the 129th as zero.  A robot of more coordinates is refused in one line
+(:meth:`PyBulletEngine.limit_exceeded`) rather than evaluated wrongly.
+
 Bullet's native code prints to the process's file descriptors (a build-time
 banner on import, warnings while loading and when it builds its dynamics tree);
 that output is collected and shown only when loading fails, so that ``--json``
@@ -85,6 +92,9 @@ _BULLET_JOINT_TYPES = {REVOLUTE: pybullet.JOINT_REVOLUTE, PRISMATIC: pybullet.JO
 
 _INERTIA_ENTRIES = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
 
+MAX_DEGREE_OF_FREEDOM = 128
+"""The most joint positions PyBullet's ``calculateInverseDynamics`` and ``calculateMassMatrix`` read."""
+
 
 def urdf_for_bullet(urdf: str) -> str:
     """``urdf`` rewritten so that Bullet reads the same dynamics as the other engines.
@@ -140,6 +150,15 @@ class PyBulletEngine(ReferenceEngine):
     distribution = "pybullet"
 
     _client: int | None = None
+
+    @classmethod
+    def limit_exceeded(cls, robot: Robot) -> str | None:
+        """A robot of more coordinates than PyBullet's commands carry (see the module docstring)."""
+        if robot.dof <= MAX_DEGREE_OF_FREEDOM:
+            return None
+        return (f"pybullet cannot take a model of {robot.dof} coordinates: its calculateInverseDynamics and "
+                f"calculateMassMatrix read at most {MAX_DEGREE_OF_FREEDOM} joint positions and silently take the "
+                "others as zero")
 
     def _load(self, robot: Robot) -> list[int]:
         with _native_output_collected() as output:

@@ -7,8 +7,9 @@ into a continuous ``MultibodyPlant(time_step=0.0)``, welds the URDF's root link 
 the world (``plant.WeldFrames(plant.world_frame(), root.body_frame())``; a root link
 named ``world`` is Drake's world body already and is not welded), sets the gravity
 vector (``plant.mutable_gravity_field().set_gravity_vector(robot.gravity)``),
-``Finalize()``\\s it, converts it with ``ToSymbolic()`` and, in a context whose
-positions and velocities are ``pydrake.symbolic.Variable``\\s, forms
+``Finalize()``\\s it — :func:`eombench.benchmarks.drake_plant.plant_from_urdf`, the
+plant the Drake reference engine evaluates too —, converts it with ``ToSymbolic()``
+and, in a context whose positions and velocities are ``pydrake.symbolic.Variable``\\s, forms
 
 * ``M(q)`` — ``CalcMassMatrix`` (Drake's composite-body algorithm; the other API,
   ``CalcMassMatrixViaInverseDynamics``, is documented as slower);
@@ -26,8 +27,8 @@ prismatic joints Drake's ``q`` is eombench's joint coordinate (the rotation abou
 translation along, the URDF axis in the joint frame) and ``v = q̇``.  Drake orders its
 coordinates by its own tree; coordinate ``i`` of eombench is
 ``GetJointByName(robot.joints[i].name).position_start()`` (and ``velocity_start()``)
-of Drake.  A robot whose joints do not each give Drake one position and one velocity
-is refused.
+of Drake (:func:`eombench.benchmarks.drake_plant.coordinate_indices`).  A robot whose
+joints do not each give Drake one position and one velocity is refused.
 
 Outside the timed part the result is written as residuals
 ``E = M q̈ + C(q, q̇) q̇ − τ_g − τ`` (``E = M q̈ + h + g − τ`` with ``h = C q̇``,
@@ -54,6 +55,7 @@ from eombench.methods.base import Formed
 from eombench.methods.kinematics import coordinates
 from eombench.robots.model import Robot
 
+from ..drake_plant import coordinate_indices, plant_from_urdf, root_link
 from . import Peer
 
 BACKEND = "drake"
@@ -203,15 +205,6 @@ def to_sympy(expressions, variables: dict):
 # ---------------------------------------------------------------------------
 
 
-def _root_link(robot: Robot) -> str:
-    """The URDF's root link: the one link no joint moves (eombench robots have a fixed base)."""
-    moved = {j.child for j in robot.joints}
-    roots = [link.name for k, link in enumerate(robot.links) if k not in moved]
-    if len(roots) != 1:
-        raise ValueError(f"{robot.name}: expected one root link, found {roots}")
-    return roots[0]
-
-
 class DrakeSymbolic(Peer):
     name = "drake_symbolic"
     title = "Drake MultibodyPlant<Expression>: CalcMassMatrix, CalcBiasTerm, CalcGravityGeneralizedForces (peer)"
@@ -221,24 +214,18 @@ class DrakeSymbolic(Peer):
     install = "drake"
 
     def _peer_form(self, robot: Robot):
-        from pydrake.multibody.parsing import Parser
-        from pydrake.multibody.plant import MultibodyPlant
+        import pydrake.multibody.parsing  # noqa: F401 - imported before the clock starts
+        import pydrake.multibody.plant  # noqa: F401
         from pydrake.symbolic import Expression, Variable
 
         from eombench.robots.export import to_urdf
 
-        urdf, root = to_urdf(robot), _root_link(robot)
+        urdf, root = to_urdf(robot), root_link(robot)
         start = time.perf_counter()
-        plant = MultibodyPlant(time_step=0.0)
-        Parser(plant).AddModelsFromString(urdf, "urdf")
-        body = plant.GetBodyByName(root)
-        if body.index() != plant.world_body().index():          # a root link "world" is Drake's world
-            plant.WeldFrames(plant.world_frame(), body.body_frame())
-        plant.mutable_gravity_field().set_gravity_vector(self._gravity(robot))
-        plant.Finalize()
+        plant = plant_from_urdf(urdf, root, self._gravity(robot))
         symbolic = plant.ToSymbolic()
         context = symbolic.CreateDefaultContext()
-        q_index, v_index = self._indices(robot, symbolic)
+        q_index, v_index = coordinate_indices(robot, symbolic)
         n = robot.dof
         q, v = [None] * n, [None] * n
         for i in range(n):
@@ -254,24 +241,6 @@ class DrakeSymbolic(Peer):
 
     def _gravity(self, robot: Robot) -> np.ndarray:
         return np.array([float(c) for c in robot.gravity])
-
-    @staticmethod
-    def _indices(robot: Robot, plant) -> tuple[list[int], list[int]]:
-        """Drake's position and velocity index of each of eombench's coordinates."""
-        n = robot.dof
-        if plant.num_positions() != n or plant.num_velocities() != n:
-            raise RuntimeError(f"Drake's plant of {robot.name} has {plant.num_positions()} positions and "
-                               f"{plant.num_velocities()} velocities for {n} joints (is the base welded?)")
-        q_index, v_index = [], []
-        for joint in robot.joints:
-            drake_joint = plant.GetJointByName(joint.name)
-            if drake_joint.num_positions() != 1 or drake_joint.num_velocities() != 1:
-                raise RuntimeError(f"Drake's joint {joint.name} has {drake_joint.num_positions()} positions")
-            q_index.append(drake_joint.position_start())
-            v_index.append(drake_joint.velocity_start())
-        if sorted(q_index) != list(range(n)) or sorted(v_index) != list(range(n)):
-            raise RuntimeError(f"Drake's joints of {robot.name} do not cover its coordinates once each")
-        return q_index, v_index
 
     def _residuals(self, robot: Robot, result) -> Formed:
         from sympy.core.parameters import distribute

@@ -31,3 +31,22 @@ def use_entry_points(monkeypatch, **points: str) -> list[importlib.metadata.Entr
     # A fresh cache for this test; monkeypatch restores the original one (and its cached discovery) afterwards.
     monkeypatch.setattr(registry, "_discover", functools.lru_cache(maxsize=1)(registry._discover.__wrapped__))
     return fake
+
+
+def install_entry_points(folder, monkeypatch, **points: str) -> None:
+    """Register entry points in the group ``eombench.methods`` for this process *and its children*: an
+    installed distribution's metadata (``*.dist-info`` with ``entry_points.txt``) in ``folder``, and
+    ``folder`` and this tests folder on ``PYTHONPATH`` — how a third-party package is seen by the cells,
+    which run in fresh processes (and on dask workers started after the call)."""
+    import os
+    from pathlib import Path
+
+    info = Path(folder) / "eombench_test_plugins-0.dist-info"
+    info.mkdir(parents=True, exist_ok=True)
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: eombench-test-plugins\nVersion: 0\n")
+    (info / "entry_points.txt").write_text(
+        f"[{registry.ENTRY_POINT_GROUP}]\n" + "".join(f"{name} = {value}\n" for name, value in points.items()))
+    tests = str(Path(__file__).resolve().parent.parent)
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join(p for p in (str(folder), tests, os.environ.get("PYTHONPATH"))
+                                                     if p))
+    use_entry_points(monkeypatch, **points)

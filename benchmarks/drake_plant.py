@@ -1,0 +1,105 @@
+"""Drake's ``MultibodyPlant`` of a robot, as the Drake engine and the Drake peer both build it.
+
+:func:`plant_from_urdf` reads the robot's exported URDF
+(:func:`eombench.robots.export.to_urdf`, the model every engine and method sees) with
+``pydrake.multibody.parsing.Parser(plant).AddModelsFromString(text, "urdf")`` into a continuous
+``MultibodyPlant(time_step=0.0)``, welds the URDF's root link to the world
+(``plant.WeldFrames(plant.world_frame(), root.body_frame())``; a root link named ``world`` is
+Drake's world body already and is not welded), sets the gravity vector
+(``plant.mutable_gravity_field().set_gravity_vector(gravity)``) and ``Finalize()``\\s it.  The
+plant is ``MultibodyPlant<double>``; the peer converts it with ``ToSymbolic()``.
+
+Coordinates.  For revolute and prismatic joints Drake's ``q`` is eombench's joint coordinate (the
+rotation about, or translation along, the URDF axis in the joint frame) and ``v = q̇``.  Drake
+orders its coordinates by its own tree; coordinate ``i`` of eombench is
+``GetJointByName(robot.joints[i].name).position_start()`` (and ``velocity_start()``) of Drake
+(:func:`coordinate_indices`).  A robot whose joints do not each give Drake one position and one
+velocity is refused.
+
+What Drake is given (:func:`urdf_for_drake`, for the engine): the URDF with the root link's
+``<inertial>`` taken out.  The fixed base's mass properties enter none of ``M``, ``C q̇``, ``g``;
+but Drake's parser warns about them when the root link is ``world`` (Drake's world body takes no
+mass, and a massless ``<inertial>`` fails its re-expression as a central inertia), and a warning is
+an error for the engine (it parses strictly, so that nothing it reads differently goes unsaid).
+
+Nothing here recurses once per body, and nothing is larger than the URDF text: the engine takes
+chains of a thousand joints.  ``pydrake`` is imported where a plant is built, not with this module.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+
+from eombench.robots.model import ModelError, Robot
+
+
+def root_link(robot: Robot) -> str:
+    """The URDF's root link: the one link no joint moves (eombench robots have a fixed base)."""
+    moved = {j.child for j in robot.joints}
+    roots = [link.name for k, link in enumerate(robot.links) if k not in moved]
+    if len(roots) != 1:
+        raise ModelError(f"expected one root link, found {roots}", source=robot.name)
+    return roots[0]
+
+
+def urdf_for_drake(urdf: str, root: str) -> str:
+    """``urdf`` with the ``<inertial>`` of the link ``root`` removed (see the module docstring)."""
+    tree = ET.fromstring(urdf)
+    for link in tree.iter("link"):
+        if link.get("name") == root:
+            for inertial in link.findall("inertial"):
+                link.remove(inertial)
+    return ET.tostring(tree, encoding="unicode")
+
+
+def plant_from_urdf(urdf: str, root: str, gravity, *, strict: bool = False):
+    """A finalized continuous ``MultibodyPlant<double>`` of the URDF text ``urdf``, its link ``root``
+    welded to the world (unless it is Drake's ``world``), with the gravity vector ``gravity``.
+
+    ``strict``: Drake's parser raises on what it would only warn about (``Parser.SetStrictParsing``).
+    """
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import MultibodyPlant
+
+    plant = MultibodyPlant(time_step=0.0)
+    parser = Parser(plant)
+    if strict:
+        parser.SetStrictParsing()
+    parser.AddModelsFromString(urdf, "urdf")
+    body = plant.GetBodyByName(root)
+    if body.index() != plant.world_body().index():          # a root link "world" is Drake's world
+        plant.WeldFrames(plant.world_frame(), body.body_frame())
+    plant.mutable_gravity_field().set_gravity_vector(np.array([float(c) for c in gravity]))
+    plant.Finalize()
+    return plant
+
+
+def coordinate_indices(robot: Robot, plant) -> tuple[list[int], list[int]]:
+    """Drake's position and velocity index of each of eombench's coordinates (robot joint order).
+
+    Raises
+    ------
+    ModelError
+        If the plant's coordinates are not one position and one velocity per joint of the robot.
+    """
+    n = robot.dof
+    if plant.num_positions() != n or plant.num_velocities() != n:
+        raise ModelError(f"Drake's plant has {plant.num_positions()} positions and {plant.num_velocities()} "
+                         f"velocities for {n} joints (is the base welded?)", source=robot.name)
+    q_index, v_index = [], []
+    for joint in robot.joints:
+        if not plant.HasJointNamed(joint.name):
+            raise ModelError("Drake's plant has no joint of this name", source=robot.name,
+                             element=f"joint '{joint.name}'")
+        drake_joint = plant.GetJointByName(joint.name)
+        if drake_joint.num_positions() != 1 or drake_joint.num_velocities() != 1:
+            raise ModelError(f"Drake made it a {drake_joint.type_name()} joint of {drake_joint.num_positions()} "
+                             f"positions and {drake_joint.num_velocities()} velocities, not one of each",
+                             source=robot.name, element=f"joint '{joint.name}'")
+        q_index.append(drake_joint.position_start())
+        v_index.append(drake_joint.velocity_start())
+    if sorted(q_index) != list(range(n)) or sorted(v_index) != list(range(n)):
+        raise ModelError("Drake's joints do not cover its coordinates once each", source=robot.name)
+    return q_index, v_index

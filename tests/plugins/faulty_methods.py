@@ -1,0 +1,78 @@
+"""Methods that misbehave as a process, for the tests of the benchmark's limits and faults.
+
+Each forms what Newton–Euler forms (so a cell that survives is an ordinary,
+equivalent row) and first does one thing a harness must survive.  They run in
+the cells' own processes, so the tests register them as an installed package
+would (:func:`plugins.install_entry_points`), visible to every child process.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import signal
+import time
+
+from eombench.methods.base import FormationMethod
+from eombench.methods.newton_euler import Method as NewtonEuler
+
+def _newton_euler(method: FormationMethod, robot, backend):
+    return dataclasses.replace(NewtonEuler()._form(robot, backend), method=method.name)
+
+
+SPIKE_BYTES = 6 * 2 ** 30
+"""The memory spike: 6 GiB asked for in one allocation.  Granted, ``bytearray`` zero-fills it at memory
+speed, hundreds of megabytes between two polls of the resident size; refused, nothing of it ever
+becomes resident."""
+
+
+class MemorySpike(FormationMethod):
+    """Asks for :data:`SPIKE_BYTES` in one allocation, then forms Newton–Euler's equations."""
+
+    name = "memory_spike"
+    title = "Newton–Euler after one allocation of 6 GiB (misbehaves on purpose)"
+    equations = ("10.9",)
+
+    def _form(self, robot, backend):
+        block = bytearray(SPIKE_BYTES)
+        del block
+        return _newton_euler(self, robot, backend)
+
+
+class Hangs(FormationMethod):
+    """Sleeps for ``EOMBENCH_TEST_HANG_S`` seconds (default 300) before forming: a cell to kill from outside.
+    Its process id goes to the file ``$EOMBENCH_TEST_PIDFILE`` if that is set."""
+
+    name = "hangs"
+    title = "Newton–Euler after a long sleep (misbehaves on purpose)"
+    equations = ("10.9",)
+
+    def _form(self, robot, backend):
+        if os.environ.get("EOMBENCH_TEST_PIDFILE"):
+            with open(os.environ["EOMBENCH_TEST_PIDFILE"] + ".tmp", "w") as f:
+                f.write(str(os.getpid()))
+            os.replace(os.environ["EOMBENCH_TEST_PIDFILE"] + ".tmp", os.environ["EOMBENCH_TEST_PIDFILE"])
+        time.sleep(float(os.environ.get("EOMBENCH_TEST_HANG_S", "300")))
+        return _newton_euler(self, robot, backend)
+
+
+class KillsItsWorker(FormationMethod):
+    """The first time it runs (no file at ``$EOMBENCH_TEST_MARKER``), creates that file and SIGKILLs its
+    parent — the dask worker that started the cell — then waits to die with it; after that it forms
+    Newton–Euler's equations."""
+
+    name = "kills_its_worker"
+    title = "Newton–Euler whose first attempt kills its dask worker (misbehaves on purpose)"
+    equations = ("10.9",)
+
+    def _form(self, robot, backend):
+        marker = os.environ["EOMBENCH_TEST_MARKER"]
+        try:
+            fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            return _newton_euler(self, robot, backend)
+        os.write(fd, str(os.getppid()).encode())
+        os.close(fd)
+        os.kill(os.getppid(), signal.SIGKILL)
+        time.sleep(60)
+        raise RuntimeError("the worker outlived its SIGKILL")
