@@ -217,7 +217,7 @@ def _disarm_memory_limit() -> None:
 def _memory_error(error: BaseException, where: str) -> str:
     _disarm_memory_limit()
     limit = f"{_MEMORY_MB:g} MB" if _MEMORY_MB is not None else "none set"
-    return (f"an allocation failed in the {where} ({type(error).__name__}: {str(error) or 'no message'}) at "
+    return (f"an allocation failed in the {where} ({type(error).__name__}{': ' + str(error) if str(error) else ''}) at "
             f"{HARD_LIMIT} (--memory {limit} beyond what the cell held when its formation began); "
             f"{_peak_rss_mb():.0f} MB resident at most")
 
