@@ -16,7 +16,7 @@ orders its coordinates by its own tree; coordinate ``i`` of eombench is
 (:func:`coordinate_indices`).  A robot whose joints do not each give Drake one position and one
 velocity is refused.
 
-What Drake is given (:func:`urdf_for_drake`, for the engine): the URDF with the root link's
+What Drake is given (:func:`urdf_for_drake`, for the engine and the peer): the URDF with the root link's
 ``<inertial>`` taken out.  The fixed base's mass properties enter none of ``M``, ``C q̇``, ``g``;
 but Drake's parser warns about them when the root link is ``world`` (Drake's world body takes no
 mass, and a massless ``<inertial>`` fails its re-expression as a central inertia), and a warning is

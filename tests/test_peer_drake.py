@@ -5,6 +5,7 @@ the residuals are in eombench's symbols only; Drake's shared expressions are con
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import time
 
@@ -65,6 +66,18 @@ def test_a_root_link_named_world_is_drakes_world():
     links = (dataclasses.replace(robot.links[0], name="world"),) + robot.links[1:]
     robot = dataclasses.replace(robot, links=links)
     differences = _relative_differences(get_peer("drake_symbolic").form(robot), robot)
+    assert max(differences.values()) < 1e-9, differences
+
+
+def test_drake_is_not_handed_the_fixed_roots_mass_so_it_has_nothing_to_warn_about(caplog):
+    """Drake's parser warns when the ``world`` link has an ``<inertial>`` (the UR5 and the delta have one);
+    the fixed root's mass enters none of M, C q̇, g, so the peer leaves it out and the cell's log is clean."""
+    robot = get_robot("ur5").numeric()
+    assert robot.links[0].name == "world" and robot.links[0].mass > 0
+    with caplog.at_level(logging.WARNING, logger="drake"):
+        formed = get_peer("drake_symbolic").form(robot)
+    assert not [r for r in caplog.records if r.name.startswith("drake")], caplog.text
+    differences = _relative_differences(formed, robot)
     assert max(differences.values()) < 1e-9, differences
 
 

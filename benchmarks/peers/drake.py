@@ -55,7 +55,7 @@ from eombench.methods.base import Formed
 from eombench.methods.kinematics import coordinates
 from eombench.robots.model import Robot
 
-from ..drake_plant import coordinate_indices, plant_from_urdf, root_link
+from ..drake_plant import coordinate_indices, plant_from_urdf, root_link, urdf_for_drake
 from . import Peer
 
 BACKEND = "drake"
@@ -220,7 +220,8 @@ class DrakeSymbolic(Peer):
 
         from eombench.robots.export import to_urdf
 
-        urdf, root = to_urdf(robot), root_link(robot)
+        root = root_link(robot)
+        urdf = urdf_for_drake(to_urdf(robot), root)      # without the fixed root's mass, which Drake warns of
         start = time.perf_counter()
         plant = plant_from_urdf(urdf, root, self._gravity(robot))
         symbolic = plant.ToSymbolic()
