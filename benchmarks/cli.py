@@ -145,6 +145,39 @@ def check_states(value: int, option: str = "--states") -> None:
                                f"give 1 <= {option} <= {MAX_STATES:,}")
 
 
+STATES_MEMORY_SHARE = 0.5
+"""The share of the memory a verb's states, and what it keeps of each, may take; the rest is left to the
+engines, the methods and the machine."""
+
+
+def check_states_fit(states: int, per_state: int, robot: str, option: str = "--states",
+                     memory_mb: float | None = None) -> None:
+    """``states`` states of ``per_state`` bytes each (:func:`~eombench.benchmarks.states.bytes_held_per_state`)
+    fit in :data:`STATES_MEMORY_SHARE` of the memory available, or of ``--memory`` where the states are held
+    in a cell under it: else one line with the most that fit, before anything is drawn."""
+    from .engines.base import available_memory
+
+    limits = []
+    if (available := available_memory()) is not None:
+        limits.append((available, f"{available / 1e9:.1f} GB of memory are available"))
+    if memory_mb is not None:
+        limits.append((memory_mb * 2**20, f"each cell has --memory {memory_mb:g} MB"))
+    if not limits:
+        return
+    limit, why = min(limits)                                 # the tighter one names the most that fit
+    budget = int(STATES_MEMORY_SHARE * limit)
+    if states * per_state > budget:
+        most = budget // per_state
+        fix = f"give {option} <= {most:,}" if most >= 1 else "not even one state fits; give a smaller robot"
+        raise CommandLineError(f"{option} {states:,} on {robot} would hold about {_size(states * per_state)} "
+                               f"for its states and their results, and {why} (at most "
+                               f"{STATES_MEMORY_SHARE:.0%} of that for the states); {fix}")
+
+
+def _size(count: int) -> str:
+    return f"{count / 1e9:.1f} GB" if count >= 1e9 else f"{count / 1e6:.0f} MB"
+
+
 def check_seed(value: int, option: str = "--seed") -> None:
     """``value`` is a seed numpy's generator takes."""
     if value < 0:
@@ -263,8 +296,12 @@ def references_command(
     if not (math.isfinite(tol) and tol >= 0):
         raise CommandLineError(f"--tol must be a finite non-negative number, got {tol}")
     model = load_robot(robot)  # before the engine libraries are imported: a bad ROBOT fails fast
-    from .engines import EngineUnavailable
-    from .references import cross_check, disagreements
+    from .engines import EngineUnavailable, get_engine
+    from .references import DEFAULT_ENGINES, cross_check, disagreements
+    from .states import bytes_held_per_state
+
+    taking = [name for name in DEFAULT_ENGINES if get_engine(name).limit_exceeded(model) is None]
+    check_states_fit(states, bytes_held_per_state(model.dof, engine_results=len(taking)), robot)
 
     try:
         report = cross_check(model, states=states, seed=seed, tol=tol)

@@ -13,8 +13,8 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .cli import (CommandLineError, JsonOption, app, check_states, load_robot, make_folder, print_json,
-                  stdout_console, writable_folder)
+from .cli import (CommandLineError, JsonOption, app, check_states, check_states_fit, load_robot, make_folder,
+                  print_json, stdout_console, writable_folder)
 from .cli_bench import DEFAULT_OUT, ForceOption, MemoryOption, QuietOption, _memory, _names, _positive, _robots
 
 
@@ -268,6 +268,7 @@ def evaluate_command(
     for value, option in ((budget, "--budget"), (timeout, "--timeout"), (check_timeout, "--check-timeout")):
         _positive(value, option)
     _memory(memory)
+    _states_fit(robot_list, states, memory)
     if jobs < 1:
         raise CommandLineError(f"--jobs must be at least 1, got {jobs}")
     compiler()                                          # a missing compiler: one line, before any work
@@ -291,6 +292,16 @@ def evaluate_command(
         print_evaluation(frame, console, store.path)
     if failures:
         raise typer.Exit(1)
+
+
+def _states_fit(robots: list[str], states: int, memory_mb: float) -> None:
+    """Each cell draws the states and keeps a stacked copy, under ``--memory``."""
+    from eombench.robots.catalogue import get_robot
+
+    from .states import bytes_held_per_state
+
+    for name in robots:
+        check_states_fit(states, bytes_held_per_state(get_robot(name).dof, copies=2), name, memory_mb=memory_mb)
 
 
 def _method_names() -> list[str]:

@@ -11,7 +11,8 @@ from rich.table import Table
 
 from eombench.methods.registry import UnknownMethodError, get_method, method_entries, method_names
 
-from .cli import CommandLineError, JsonOption, app, check_seed, check_states, load_robot, print_json, stdout_console
+from .cli import (CommandLineError, JsonOption, app, check_seed, check_states, check_states_fit, load_robot,
+                  print_json, stdout_console)
 
 
 def _method_list(text: str | None) -> list[str]:
@@ -153,6 +154,11 @@ def verify_command(
         raise CommandLineError(f"--timeout must be a finite positive number of seconds, got {timeout:g}")
     names = _method_list(methods)
     model = load_robot(robot)
+    from .states import bytes_held_per_state
+    from .verify import ENGINES
+
+    check_states_fit(states, bytes_held_per_state(model.dof, copies=2, engine_results=len(ENGINES),
+                                                  canonicals=len(names)), robot)
     console = stdout_console()
     if json_output:
         report = verify(model, names, states=states, exact_states=exact_states, seed=seed, tol=tol, timeout=timeout)

@@ -71,3 +71,30 @@ def random_states(robot: Robot, n: int, seed: int = 0) -> list[State]:
         qdd = rng.uniform(low_rate, high_rate, robot.dof)
         states.append((q, qd, qdd))
     return states
+
+
+ARRAY_OVERHEAD = 112
+"""Bytes a small NumPy array object takes beside its data (CPython 3.11, NumPy 2)."""
+
+
+GAMMA_COPIES = 32
+"""Float copies of ``Γ`` (``n³`` numbers) a method's float reduction holds per state at its peak, measured
+with ``/usr/bin/time`` on ``eombench verify`` at 10 and 10,000 states: newton_euler on chain:4 and chain:8
+about 14 and 21; newton_euler with lagrange on chain:4 about 45 for the two.  The evaluation's
+intermediates are what takes them, not the ``a, Γ, Q`` kept."""
+
+
+def bytes_held_per_state(dof: int, *, copies: int = 1, engine_results: int = 0, canonicals: int = 0) -> int:
+    """About the bytes a verb holds for each state it draws, on a robot of ``dof`` coordinates.
+
+    ``copies`` of the state ``(q, q̇, q̈)`` (the list :func:`random_states` returns is one; a stacked
+    ``(count, n)`` copy is another), ``engine_results`` :class:`~eombench.benchmarks.engines.base.EngineResult`\\ s
+    (``M`` and ``C``: ``n²`` each, ``h`` and ``g``), and ``canonicals`` float reductions of a method
+    (:class:`~eombench.benchmarks.reduction.Canonical`: :data:`GAMMA_COPIES` of ``Γ`` and ``M``, ``C``,
+    ``h``, ``g`` read off it).  An estimate from the shapes, for refusing what cannot fit before any work.
+    """
+    n = dof
+    state = 3 * (8 * n + ARRAY_OVERHEAD) + 64
+    engine_result = 8 * (2 * n * n + 2 * n) + 4 * ARRAY_OVERHEAD + 200
+    canonical = 8 * (GAMMA_COPIES * n ** 3 + 3 * n * n + 3 * n) + 7 * ARRAY_OVERHEAD
+    return copies * state + engine_results * engine_result + canonicals * canonical

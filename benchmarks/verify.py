@@ -168,8 +168,12 @@ def _method_vs_engine(numeric: reduction.Canonical, states, results) -> dict:
     return worst
 
 
+ENGINES = ("pinocchio", "mujoco", "pybullet")
+"""The engines each method is compared with."""
+
+
 def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_states: int = 2, seed: int = 0,
-           tol: float = 1e-9, timeout: float = 300.0, engines=("pinocchio", "mujoco", "pybullet"),
+           tol: float = 1e-9, timeout: float = 300.0, engines=ENGINES,
            progress=None) -> dict:
     """Run the whole check for one robot; returns the JSON-ready report."""
     from .states import random_states

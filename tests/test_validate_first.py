@@ -162,6 +162,9 @@ CASES = {
     "references --states 0": (["references", "planar_2r", "--states", "0"], ["--states", "at least 1"]),
     "references huge --states": (["references", "planar_2r", "--states", "100000000"],
                                  ["--states 100000000", "1 <= --states <= 1,000,000"]),
+    "references more states than memory on chain:1000": (["references", "chain:1000", "--states", "1000000"],
+                                                         ["--states 1,000,000 on chain:1000", "GB of memory are "
+                                                          "available", "give --states <= "]),
     "references --seed -1": (["references", "planar_2r", "--seed", "-1"], ["--seed", "non-negative"]),
     "references --tol nan": (["references", "planar_2r", "--tol", "nan"], ["--tol", "nan"]),
     "references --tol inf": (["references", "planar_2r", "--tol", "inf"], ["--tol", "inf"]),
@@ -185,6 +188,8 @@ CASES = {
     "verify --timeout 0": (["verify", "planar_2r", "--timeout", "0"], ["--timeout", "positive"]),
     "verify --seed -1": (["verify", "planar_2r", "--seed", "-1"], ["--seed", "non-negative"]),
     "verify huge --states": (["verify", "planar_2r", "--states", "2000000"], ["--states 2000000", "1,000,000"]),
+    "verify more states than memory on panda": (["verify", "panda", "--states", "1000000"],
+                                                ["--states 1,000,000 on panda", "give --states <= "]),
     "verify --exact-states 0": (["verify", "planar_2r", "--exact-states", "0"], ["--exact-states", "at least 1"]),
     # bench
     "bench --robots ,": (["bench", "--robots", ",", "--out", "{tmp}/out"], ["--robots is empty"]),
@@ -256,6 +261,8 @@ CASES = {
     # evaluate
     "evaluate huge --states": ([*EVALUATE, "--states", "1000000000"], ["--states 1000000000", "1,000,000"]),
     "evaluate --states 0": ([*EVALUATE, "--states", "0"], ["--states", "at least 1"]),
+    "evaluate states beyond --memory": ([*EVALUATE, "--states", "1000000", "--memory", "100"],
+                                        ["--states 1,000,000 on planar_2r", "--memory 100 MB", "give --states <= "]),
     "evaluate --memory 10": ([*EVALUATE, "--memory", "10"], ["--memory 10 MB", "--memory >= 64"]),
     "evaluate --budget inf": ([*EVALUATE, "--budget", "inf"], ["--budget", "positive"]),
     "evaluate --timeout nan": ([*EVALUATE, "--timeout", "nan"], ["--timeout", "positive"]),
@@ -315,7 +322,7 @@ def test_a_bad_option_is_refused_before_any_work(case, tmp_path, started):
 # ---------------------------------------------------------------------------
 
 VALID = {
-    "references at the top of the chain range": (["references", "chain:1000", "--states", "1000000"],
+    "references at the top of the chain range": (["references", "chain:1000", "--states", "20"],
                                                  "reference engines"),
     "verify with a method twice": (["verify", "planar_2r", "--methods", "lagrange,lagrange"], "verify"),
     "derive --simplify on sympy": (["derive", "planar_2r", "-m", "lagrange", "--simplify"], "formation"),
@@ -339,6 +346,22 @@ def test_valid_input_passes_the_checks_and_reaches_the_work(case, tmp_path, star
     result = runner.invoke(app, [a.replace("{tmp}", str(tmp_path)) for a in args])
     assert started == [work], (started, result.stderr)
     assert isinstance(result.exception, WorkStarted)
+
+
+@pytest.mark.parametrize("verb", [["references", "chain:100"], ["verify", "chain:6"],
+                                  ["evaluate", "--robots", "chain:6", "--out", "{tmp}/out", "--memory", "64"]])
+def test_the_most_states_a_refusal_offers_are_taken_and_one_more_is_not(verb, tmp_path, started, monkeypatch):
+    import re
+
+    monkeypatch.setattr("eombench.benchmarks.engines.base.available_memory", lambda: 2**30)
+    args = [a.replace("{tmp}", str(tmp_path)) for a in verb]
+    refused = runner.invoke(app, [*args, "--states", "1000000"])
+    assert refused.exit_code == 2 and started == [], refused.stderr
+    most = int(re.search(r"give --states <= ([\d,]+)$", refused.stderr.strip()).group(1).replace(",", ""))
+    assert 1 <= most < 1_000_000
+    assert runner.invoke(app, [*args, "--states", str(most + 1)]).exit_code == 2 and started == []
+    runner.invoke(app, [*args, "--states", str(most)])
+    assert started and started[0] in ("reference engines", "verify", "store"), started      # evaluate opens its store
 
 
 def test_verify_runs_a_method_named_twice_once(tmp_path, started, monkeypatch):
