@@ -107,6 +107,21 @@ def _memory(memory: float) -> None:
                                f"Python, numpy, sympy and eombench); give --memory >= {MIN_MEMORY_MB}")
 
 
+def _jobs(jobs: int | None, local: bool = True) -> None:
+    """``--jobs`` is at least 1 and, for cells on this machine, no more cell processes than its memory
+    holds at their smallest (:data:`MIN_MEMORY_MB` each); under ``--dask`` the cluster's workers hold them."""
+    if jobs is None:
+        return
+    if jobs < 1:
+        raise CommandLineError(f"--jobs must be at least 1, got {jobs}")
+    from .engines.base import available_memory
+
+    if local and (available := available_memory()) is not None and jobs * MIN_MEMORY_MB * 2**20 > available:
+        most = max(1, available // (MIN_MEMORY_MB * 2**20))
+        raise CommandLineError(f"--jobs {jobs} would run up to {jobs:,} cell processes at once, each of at least "
+                               f"{MIN_MEMORY_MB} MB, and {available / 1e9:.1f} GB of memory are available; give --jobs <= {most:,}")
+
+
 def _runs_on(method: str) -> list[str]:
     """The backends ``method`` runs on: a peer its own, a method eombench's."""
     from eombench.methods.backends import BACKENDS
@@ -397,14 +412,13 @@ def _target(text: str) -> str:
     return text
 
 
-def _check_common(repeat, timeout, memory, jobs, tol, check_timeout):
+def _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask=None):
     if repeat < 1:
         raise CommandLineError(f"--repeat must be at least 1, got {repeat}")
     _positive(timeout, "--timeout")
     _positive(check_timeout, "--check-timeout")
     _memory(memory)
-    if jobs is not None and jobs < 1:
-        raise CommandLineError(f"--jobs must be at least 1, got {jobs}")
+    _jobs(jobs, local=dask is None)
     if not (math.isfinite(tol) and tol >= 0):
         raise CommandLineError(f"--tol must be a finite non-negative number, got {tol:g}")
 
@@ -456,7 +470,7 @@ def bench_command(
     from .bench import bench_plan, summary
     from .store import FILENAME as STORE_FILE
 
-    _check_common(repeat, timeout, memory, jobs, tol, check_timeout)
+    _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)
     target = _target(target)
     folder = writable_folder(out, store=STORE_FILE)
     _dask_address(dask)
@@ -516,7 +530,7 @@ def scale_command(
     from eombench.robots.chains import MAX_CHAIN_DOF
 
     sizes = parse_sizes(n, MAX_CHAIN_DOF, family)  # refused before any cell or reference is formed
-    _check_common(repeat, timeout, memory, jobs, tol, check_timeout)
+    _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)
     target = _target(target)
     folder = writable_folder(out, store=STORE_FILE)
     _dask_address(dask)

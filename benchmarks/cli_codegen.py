@@ -15,7 +15,8 @@ from rich.table import Table
 
 from .cli import (CommandLineError, JsonOption, app, check_states, check_states_fit, load_robot, make_folder,
                   print_json, stdout_console, writable_folder)
-from .cli_bench import DEFAULT_OUT, ForceOption, MemoryOption, QuietOption, _memory, _names, _positive, _robots
+from .cli_bench import (DEFAULT_OUT, ForceOption, MemoryOption, QuietOption, _jobs, _memory, _names, _positive,
+                        _robots)
 
 
 def _one(names: list[str], option: str) -> str:
@@ -269,8 +270,7 @@ def evaluate_command(
         _positive(value, option)
     _memory(memory)
     _states_fit(robot_list, states, memory)
-    if jobs < 1:
-        raise CommandLineError(f"--jobs must be at least 1, got {jobs}")
+    _jobs(jobs)
     compiler()                                          # a missing compiler: one line, before any work
     make_folder(folder)                                 # the last check
     plan = EvalPlan(robot_list, method_list, backend_list, timeout, check_timeout, memory, states, budget, force)
