@@ -55,11 +55,46 @@ def _one_line(error: Exception) -> str:
         message = f"{error.filename}: {error.strerror or error}"
     else:
         message = str(error) or type(error).__name__
-    return " ".join(line.strip() for line in message.splitlines() if line.strip())
+    return _joined(message)
+
+
+def _joined(text: str) -> str:
+    return " ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
+try:                            # newer Typer (0.29 here) parses with its own copy of click and raises its exceptions
+    from typer._click import exceptions as _parser_errors
+except ImportError:             # pragma: no cover - an older Typer raises click's
+    from click import exceptions as _parser_errors
+UsageError = _parser_errors.UsageError
+_HELP_INSTEAD = getattr(_parser_errors, "NoArgsIsHelpError", ())
+"""What click >= 8.2 raises to print the help of a bare ``eombench``: help, not an error."""
+
+
+def _usage_line(error: UsageError, group: click.Context | None = None) -> str:
+    """click's usage error (an unknown option or verb, a missing argument, a value of the wrong type) as
+    one line: the command, click's message and where the help is.  ``group``: the app's context, whose
+    verb the error is about when click hands the error the group's context."""
+    ctx = error.ctx
+    command = ctx.command_path if ctx is not None else "eombench"
+    if group is not None and (ctx is None or ctx is group) and group.invoked_subcommand:
+        command = f"{group.command_path} {group.invoked_subcommand}"
+    message = _joined(error.format_message()).rstrip(".")
+    return f"{command}: {message}; see '{command} --help'"
 
 
 class _Verbs(typer.core.TyperGroup):
-    """The app's command group: turns input errors raised by any verb into one line on stderr and exit 2."""
+    """The app's command group: turns input errors raised by any verb, and click's usage errors, into one
+    line on stderr and exit 2."""
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        try:
+            return super().make_context(info_name, args, parent=parent, **extra)
+        except UsageError as error:                      # an unknown verb or option of eombench itself
+            if isinstance(error, _HELP_INSTEAD):
+                raise
+            click.echo(f"eombench: error: {_usage_line(error)}", err=True)
+            raise typer.Exit(error.exit_code) from None
 
     def invoke(self, ctx: click.Context):
         try:
@@ -67,6 +102,11 @@ class _Verbs(typer.core.TyperGroup):
         except INPUT_ERRORS as error:
             click.echo(f"eombench: error: {_one_line(error)}", err=True)
             raise typer.Exit(2) from None
+        except UsageError as error:                      # the verb's options and arguments
+            if isinstance(error, _HELP_INSTEAD):
+                raise
+            click.echo(f"eombench: error: {_usage_line(error, ctx)}", err=True)
+            raise typer.Exit(error.exit_code) from None
 
 
 app = typer.Typer(
@@ -388,7 +428,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     The console script ``eombench`` calls this.  Input errors are turned into
     one line and exit 2 by the app's command group (:class:`_Verbs`), so that
     ``main``, the console script and ``CliRunner(app)`` all behave the same;
-    usage errors are click's (exit 2); anything else is a bug and keeps its traceback.
+    so are click's usage errors (exit 2); anything else is a bug and keeps its traceback.
     """
     try:
         app(args=None if argv is None else list(argv), prog_name="eombench")

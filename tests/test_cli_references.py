@@ -178,11 +178,19 @@ def test_references_bad_input_is_one_line_and_exit_2(case, tmp_path):
 
 @pytest.mark.parametrize("args", [["references"], ["references", "iiwa", "--states", "many"],
                                   ["references", "iiwa", "--no-such-option"], ["no-such-verb"]])
-def test_usage_errors_exit_2_without_traceback(args):
+def test_usage_errors_exit_2_in_one_line_that_names_the_verb_and_its_help(args):
     result = run(*args)
     assert result.exit_code == 2
     assert result.stdout == ""
-    assert "Traceback" not in result.stderr and "Usage:" in result.stderr
+    assert "Traceback" not in result.stderr and "Usage:" not in result.stderr
+    [line] = result.stderr.splitlines()
+    verb = "eombench references" if args[0] == "references" else "eombench"
+    assert line.startswith(f"eombench: error: {verb}: ") and line.endswith(f"; see '{verb} --help'"), line
+
+
+def test_a_bare_eombench_still_prints_its_help():
+    result = run()
+    assert result.exit_code == 2 and "Usage: eombench" in result.output and "Commands" in result.output
 
 
 def test_an_engine_that_does_not_import_is_reported_in_one_line(monkeypatch):
