@@ -276,19 +276,21 @@ def reduced_form_checks(name: str, robot, canonical_at: Callable, states: list[C
 
 
 def potential_energy(robot) -> Callable:
-    """``Π(q) = −Σ m_i g·r_Ci``, from the harness's own kinematics, compiled."""
-    import sympy as sp
+    """``Π(q) = −Σ m_i g·r_Ci``, from the harness's own kinematics, compiled (``Π(q)`` of a float array).
 
-    from eombench.robots.constraints import coordinate_symbols
+    In SymEngine (as :func:`~eombench.robots.constraints.constraint_graph`): sympy's placements of a long
+    chain swell with every joint."""
+    import symengine as se
 
-    q = coordinate_symbols(robot.dof)
-    frames = link_placements(robot, q)
-    g = sp.Matrix(robot.gravity)
-    Pi = 0
+    q = [se.Symbol(f"q{k + 1}") for k in range(robot.dof)]
+    frames = link_placements(robot, q, se)
+    g = se.Matrix(robot.gravity)
+    Pi = se.Integer(0)
     for k, link in enumerate(robot.links[1:], start=1):
         R, p = frames[k]
-        Pi -= link.mass * (g.T * (p + R * sp.Matrix(link.com)))[0]
-    return sp.lambdify([q], Pi, "numpy", cse=True)
+        Pi -= se.sympify(link.mass) * (g.T * (p + R * se.Matrix(link.com)))[0]
+    compiled = se.Lambdify(q, [Pi], cse=True)
+    return lambda qv: float(compiled(np.asarray(qv, dtype=float).reshape(len(q)))[0])
 
 
 @dataclass

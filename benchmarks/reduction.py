@@ -394,10 +394,10 @@ def _multiplier_check(name: str, E: np.ndarray, probes: _ProbeSet, jacobian: np.
 def constraint_jacobian_exact(robot, points: ExactPoints) -> np.ndarray:
     """``J[s, ν, γ] = ∂f^ν/∂q^γ`` exactly at the exact points, by dual numbers on the graph of the
     harness's own ``f`` (object array of rationals)."""
-    from eombench.robots.constraints import constraint_functions
+    from eombench.robots.constraints import constraint_graph
 
     n, m = robot.dof, robot.constraint_rows
-    graph = dag.from_sympy(constraint_functions(robot))
+    graph = constraint_graph(robot)
     zero = np.zeros((1, n), dtype=object) + _rational(0)
     single = _ProbeSet(zero, zero, zero, {"0": 0})
     J = np.empty((points.count, m, n), dtype=object)

@@ -254,57 +254,70 @@ def coordinate_symbols(n: int) -> list[sp.Symbol]:
     return list(sp.symbols(f"q1:{n + 1}")) if n else []
 
 
-def _rodrigues(axis: Vec3, c, s) -> sp.Matrix:
-    k = sp.Matrix(axis)
-    K = sp.Matrix([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return c * sp.eye(3) + s * K + (1 - c) * (k * k.T)
+def _rodrigues(axis: Vec3, c, s, algebra=sp):
+    k = algebra.Matrix(axis)
+    K = algebra.Matrix([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return c * algebra.eye(3) + s * K + (1 - c) * (k * k.T)
 
 
-def link_placements(robot, q: Sequence) -> list[tuple[sp.Matrix, sp.Matrix]]:
+def link_placements(robot, q: Sequence, algebra=sp) -> list[tuple]:
     """World rotation and origin of every link frame (``links[0]``, the base, is the world), as sympy
     matrices of ``q``: joint origin, then the motion — URDF semantics, written here once more and apart
-    from the methods' kinematics, so that the harness's ``f`` does not share their code."""
-    frames = [(sp.eye(3), sp.zeros(3, 1))] + [None] * robot.dof
+    from the methods' kinematics, so that the harness's ``f`` does not share their code.
+
+    ``algebra``: the module whose ``Matrix``, ``eye``, ``zeros``, ``cos`` and ``sin`` are used — sympy, or
+    symengine for :func:`constraint_graph` (the same formulas, other number objects)."""
+    frames = [(algebra.eye(3), algebra.zeros(3, 1))] + [None] * robot.dof
     for k, j in enumerate(robot.joints):
         R_parent, p_parent = frames[j.parent]
-        R0, p0 = sp.Matrix(j.origin_rotation), sp.Matrix(j.origin_xyz)
+        R0, p0 = algebra.Matrix(j.origin_rotation), algebra.Matrix(j.origin_xyz)
         if j.is_revolute:
-            R_local, p_local = R0 * _rodrigues(j.axis, sp.cos(q[k]), sp.sin(q[k])), p0
+            R_local, p_local = R0 * _rodrigues(j.axis, algebra.cos(q[k]), algebra.sin(q[k]), algebra), p0
         else:
-            R_local, p_local = R0, p0 + R0 * sp.Matrix(j.axis) * q[k]
+            R_local, p_local = R0, p0 + R0 * algebra.Matrix(j.axis) * q[k]
         frames[j.child] = (R_parent * R_local, p_parent + R_parent * p_local)
     return frames
 
 
-def constraint_functions(robot, q: Sequence | None = None, *, all_rows: bool = False) -> list[sp.Expr]:
-    """The rows ``f^ν(q)`` (kept rows, or every row of every constraint), as sympy expressions."""
+def constraint_functions(robot, q: Sequence | None = None, *, all_rows: bool = False, algebra=sp) -> list:
+    """The rows ``f^ν(q)`` (kept rows, or every row of every constraint), as sympy expressions (or those of
+    ``algebra``, see :func:`link_placements`)."""
     q = list(q) if q is not None else coordinate_symbols(robot.dof)
-    frames = link_placements(robot, q) if any(not isinstance(c, JointCoupling) for c in robot.constraints) else None
-    out: list[sp.Expr] = []
+    frames = (link_placements(robot, q, algebra) if any(not isinstance(c, JointCoupling) for c in robot.constraints)
+              else None)
+    out: list = []
     for c in robot.constraints:
         if isinstance(c, JointCoupling):
-            rows = [q[c.joint] - sum(sp.sympify(ck) * q[c.leader] ** k for k, ck in enumerate(c.coefficients))]
+            rows = [q[c.joint] - sum(algebra.sympify(ck) * q[c.leader] ** k for k, ck in enumerate(c.coefficients))]
         else:
             (R1, p1), (R2, p2) = frames[c.body1], frames[c.body2]
-            d = (p1 + R1 * sp.Matrix(c.point1)) - (p2 + R2 * sp.Matrix(c.point2))
+            d = (p1 + R1 * algebra.Matrix(c.point1)) - (p2 + R2 * algebra.Matrix(c.point2))
             rows = list(d)
             if isinstance(c, Weld):
-                G = (R1 * sp.Matrix(c.rotation1)).T * (R2 * sp.Matrix(c.rotation2))
+                G = (R1 * algebra.Matrix(c.rotation1)).T * (R2 * algebra.Matrix(c.rotation2))
                 rows += list(vee_skew(G.tolist()))
         out += [rows[r] for r in (range(c.size) if all_rows else c.rows)]
     return out
 
 
+def constraint_graph(robot, *, all_rows: bool = False):
+    """``f`` (:func:`constraint_functions`) as one hash-consed expression graph (:mod:`eombench.methods.dag`),
+    for exact and fast evaluation.
+
+    Built with SymEngine: sympy distributes each rational factor over the sums it multiplies, so the
+    placements of a long chain are rebuilt, not shared, at every joint (a loop of two 10-joint chains took
+    45 s in sympy, against a tenth of a second here, and the graph grows linearly with the chain)."""
+    import symengine as se
+
+    from eombench.methods import dag
+
+    q = [se.Symbol(f"q{k + 1}") for k in range(robot.dof)]
+    return dag.from_symengine(constraint_functions(robot, q, all_rows=all_rows, algebra=se))
+
+
 # ---------------------------------------------------------------------------
 # Independent rows, exactly
 # ---------------------------------------------------------------------------
-
-
-def _graph(robot, *, all_rows: bool):
-    """``f`` as one hash-consed expression graph (:mod:`eombench.methods.dag`), for exact and fast evaluation."""
-    from eombench.methods import dag
-
-    return dag.from_sympy(constraint_functions(robot, all_rows=all_rows))
 
 
 def _random_point(robot, rng) -> tuple[list[Fraction], dict]:
@@ -369,7 +382,7 @@ def independent_rows(robot, seed: int = 0) -> list[tuple[int, ...]]:
     from eombench.methods import dag
 
     rng = np.random.default_rng(seed + 104729)
-    graph = _graph(robot, all_rows=True)
+    graph = constraint_graph(robot, all_rows=True)
     best = None
     for _ in range(3):
         try:
@@ -425,7 +438,7 @@ class ConstraintNumerics:
 
         numeric = robot.numeric() if robot.is_parametric else robot
         n = self.n = numeric.dof
-        graph = _graph(numeric, all_rows=all_rows)
+        graph = constraint_graph(numeric, all_rows=all_rows)
         q, qd = casadi.SX.sym("q", n), casadi.SX.sym("qd", n)
         rows = graph.evaluate({f"q{k + 1}": q[k] for k in range(n)}, "casadi") if graph.outputs else []
         f = casadi.vertcat(*rows) if rows else casadi.SX(0, 1)
@@ -580,5 +593,5 @@ def _numerics(robot, parameters: tuple) -> ConstraintNumerics:
 
 
 __all__ = ["Constraint", "ConstraintNumerics", "JointCoupling", "KINDS", "LoopClosure", "Weld", "assemble",
-           "check_structure", "constraint_functions", "coordinate_symbols", "has_nonlinear_coupling", "independent_rows", "link_placements",
+           "check_structure", "constraint_functions", "constraint_graph", "coordinate_symbols", "has_nonlinear_coupling", "independent_rows", "link_placements",
            "numerics", "prepare", "row_count", "row_labels", "vee_skew"]

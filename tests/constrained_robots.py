@@ -75,17 +75,19 @@ def coupled_chain() -> Robot:
         JointCoupling("gear", 1, 0, (0.1, 0.5, 0.2)), JointCoupling("rack", 2, 3, (0.0, -0.3))))))
 
 
-def spatial_loop(seed: int = 5) -> Robot:
-    """Two spatial chains of three joints from the base whose tips are tied by a ball joint (a loop
-    closure at the point where they meet at a random configuration)."""
-    links, joints = _tree("loop", [0, 1, 2, 0, 4, 5], [REVOLUTE] * 6, seed)
-    open_tree = Robot("spatial_loop", links, joints)
-    q = np.random.default_rng(seed + 1).uniform(-1, 1, 6)
-    (_, p1), (R2, p2) = _placement_at(open_tree, q, 3), _placement_at(open_tree, q, 6)
-    # the tip of chain 1 seen from link 6 there, rounded to a small rational (the assembly moves to fit)
+def spatial_loop(seed: int = 5, joints_per_chain: int = 3) -> Robot:
+    """Two spatial chains of three joints (``joints_per_chain``) from the base whose tips are tied by a ball
+    joint (a loop closure at the point where they meet at a random configuration)."""
+    k = joints_per_chain
+    name = "spatial_loop" if k == 3 else f"spatial_loop_{2 * k}"
+    links, joints = _tree("loop", [*range(k), 0, *range(k + 1, 2 * k)], [REVOLUTE] * (2 * k), seed)
+    open_tree = Robot(name, links, joints)
+    q = np.random.default_rng(seed + 1).uniform(-1, 1, 2 * k)
+    (_, p1), (R2, p2) = _placement_at(open_tree, q, k), _placement_at(open_tree, q, 2 * k)
+    # the tip of chain 1 seen from the tip of chain 2 there, rounded to a small rational (the assembly moves)
     point2 = tuple(sp.Rational(round(float(x) * 64), 64) for x in R2.T @ (p1 - p2))
-    return prepare(validate(Robot("spatial_loop", links, joints, assembly=tuple(q),
-                                  constraints=(LoopClosure("ball", 3, (0.0, 0.0, 0.0), 6, point2),))))
+    return prepare(validate(Robot(name, links, joints, assembly=tuple(q),
+                                  constraints=(LoopClosure("ball", k, (0.0, 0.0, 0.0), 2 * k, point2),))))
 
 
 def welded_chains(seed: int = 7) -> Robot:

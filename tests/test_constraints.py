@@ -18,7 +18,7 @@ from eombench.benchmarks.compare import relative_difference
 from eombench.benchmarks.engines import get_engine
 from eombench.methods.registry import get_method
 from eombench.robots.catalogue import get_robot
-from eombench.robots.constraints import constraint_functions, numerics, row_labels
+from eombench.robots.constraints import constraint_functions, constraint_graph, numerics, row_labels
 from plugins.wrong_methods import FlippedReaction
 
 METHODS = ("general_laws", "dalembert", "lagrange", "newton_euler")
@@ -184,6 +184,44 @@ def test_the_reduced_christoffel_check_can_fail():
 
     checks = {c.name: c for c in constrained.reduced_form_checks("newton_euler", robot, doubled, states)}
     assert not checks["reduced Γ* = Christoffel symbols of a*"].ok
+
+
+@pytest.mark.parametrize("name", [*MECHANISMS, "fourbar", "slider_crank", "five_bar"])
+def test_the_constraint_graph_built_in_symengine_gives_the_harness_rows_in_sympy(name):
+    """Every row, kept or dropped, at random states: the fast graph is the same ``f`` as the sympy rows."""
+    import sympy as sp
+
+    robot = mechanism(name)
+    numeric = robot.numeric() if robot.is_parametric else robot
+    q = np.random.default_rng(11).uniform(-2.0, 2.0, (5, numeric.dof))
+    symbols = sp.symbols(f"q1:{numeric.dof + 1}")
+    rows = sp.lambdify([symbols], constraint_functions(numeric, symbols, all_rows=True), "numpy")
+    graph = constraint_graph(numeric, all_rows=True)
+    def stacked(values):                         # a row that is a constant (a planar loop's z) is a scalar
+        return np.array([np.broadcast_to(np.asarray(v, dtype=float), (len(q),)) for v in values])
+
+    got = stacked(graph.evaluate({f"q{k + 1}": q[:, k] for k in range(numeric.dof)}))
+    want = stacked(rows(q.T))
+    assert got.shape == want.shape == (sum(c.size for c in numeric.constraints), len(q))
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+
+
+def test_a_loop_of_two_ten_joint_chains_is_prepared_and_its_energy_is_the_harness_kinematics():
+    """Long chains: the rows are found, the loop closes, and the potential energy (built in SymEngine)
+    equals one summed from the sympy placements."""
+    import sympy as sp
+
+    from eombench.robots.constraints import link_placements
+
+    robot = constrained_robots.spatial_loop(joints_per_chain=10)
+    assert robot.dof == 20 and robot.constraint_rows == 3
+    assert np.max(np.abs(numerics(robot).f(np.array(robot.assembly)))) < 1e-11
+    q = np.random.default_rng(3).uniform(-1.0, 1.0, robot.dof)
+    frames = link_placements(robot, [sp.Float(x, 17) for x in q])
+    g = sp.Matrix(robot.gravity)
+    want = -sum(float(link.mass) * float((g.T * (p + R * sp.Matrix(link.com)))[0])
+                for link, (R, p) in zip(robot.links[1:], frames[1:]))
+    assert constrained.potential_energy(robot)(q) == pytest.approx(want, rel=1e-12)
 
 
 @pytest.mark.parametrize("name", ["fourbar", "welded_chains"])
