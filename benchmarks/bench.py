@@ -33,6 +33,7 @@ is the exact one.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import json
 import math
 import os
@@ -116,6 +117,20 @@ def stop_cells() -> None:
                 proc.kill()
             except OSError:
                 pass
+
+
+@contextlib.contextmanager
+def ended_by_store_errors(running: dict):
+    """A row the store cannot take (:class:`~eombench.benchmarks.store.StoreWriteError`: a full disk) ends
+    the run at once: the cells of ``running`` (future to cell) not started never start, those running
+    are stopped, and the error goes on."""
+    try:
+        yield
+    except StoreError:
+        for future in running:
+            future.cancel()
+        stop_cells()
+        raise
 
 
 def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float | None = None,
@@ -519,13 +534,8 @@ class Runner:
         (:class:`~eombench.benchmarks.store.StoreWriteError`: a full disk) ends the run at once: the
         cells still running are stopped, those not started never start, and the error is raised."""
         running: dict[cf.Future, tuple[Cell, int]] = {}
-        try:
+        with ended_by_store_errors(running):
             return self._run(running)
-        except StoreError:
-            for future in running:
-                future.cancel()
-            stop_cells()
-            raise
 
     def _run(self, running: dict) -> list[dict]:
         done = {} if self.plan.force else self.store.done()

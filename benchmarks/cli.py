@@ -91,10 +91,7 @@ class _Verbs(typer.core.TyperGroup):
         try:
             return super().make_context(info_name, args, parent=parent, **extra)
         except UsageError as error:                      # an unknown verb or option of eombench itself
-            if isinstance(error, _HELP_INSTEAD):
-                raise
-            click.echo(f"eombench: error: {_usage_line(error)}", err=True)
-            raise typer.Exit(error.exit_code) from None
+            _refuse_usage(error)
 
     def invoke(self, ctx: click.Context):
         try:
@@ -103,10 +100,16 @@ class _Verbs(typer.core.TyperGroup):
             click.echo(f"eombench: error: {_one_line(error)}", err=True)
             raise typer.Exit(2) from None
         except UsageError as error:                      # the verb's options and arguments
-            if isinstance(error, _HELP_INSTEAD):
-                raise
-            click.echo(f"eombench: error: {_usage_line(error, ctx)}", err=True)
-            raise typer.Exit(error.exit_code) from None
+            _refuse_usage(error, ctx)
+
+
+def _refuse_usage(error: UsageError, group: click.Context | None = None):
+    """Say click's usage error in one line (:func:`_usage_line`) and exit with its code; the help that a
+    bare ``eombench`` asks for goes on to click."""
+    if isinstance(error, _HELP_INSTEAD):
+        raise error
+    click.echo(f"eombench: error: {_usage_line(error, group)}", err=True)
+    raise typer.Exit(error.exit_code) from None
 
 
 app = typer.Typer(
@@ -336,11 +339,11 @@ def references_command(
     if not (math.isfinite(tol) and tol >= 0):
         raise CommandLineError(f"--tol must be a finite non-negative number, got {tol}")
     model = load_robot(robot)  # before the engine libraries are imported: a bad ROBOT fails fast
-    from .engines import EngineUnavailable, get_engine
+    from .engines import EngineUnavailable, engines_for
     from .references import DEFAULT_ENGINES, cross_check, disagreements
     from .states import bytes_held_per_state
 
-    taking = [name for name in DEFAULT_ENGINES if get_engine(name).limit_exceeded(model) is None]
+    taking, _ = engines_for(model, DEFAULT_ENGINES)
     check_states_fit(states, bytes_held_per_state(model.dof, engine_results=len(taking)), robot)
 
     try:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -119,7 +120,8 @@ def _jobs(jobs: int | None, local: bool = True) -> None:
     if local and (available := available_memory()) is not None and jobs * MIN_MEMORY_MB * 2**20 > available:
         most = max(1, available // (MIN_MEMORY_MB * 2**20))
         raise CommandLineError(f"--jobs {jobs} would run up to {jobs:,} cell processes at once, each of at least "
-                               f"{MIN_MEMORY_MB} MB, and {available / 1e9:.1f} GB of memory are available; give --jobs <= {most:,}")
+                               f"{MIN_MEMORY_MB} MB, and {available / 1e9:.1f} GB of memory are available; "
+                               f"give --jobs <= {most:,}")
 
 
 def _runs_on(method: str) -> list[str]:
@@ -261,11 +263,34 @@ class _Progress:
         self.console.print(escape(text), highlight=False)
 
 
+def _check_and_run(make_plan, units, unit: str, methods: str | None, backends: str | None, repeat: int,
+                   target: str, out: str, jobs: int | None, dask: str | None, quiet: bool, **limits):
+    """The checks ``bench`` and ``scale`` share, after their own, then the plan and its run.
+
+    ``units()`` gives the robots (or sizes) once the options before them have passed; the plan is
+    ``make_plan(units, methods, backends, repeat, target, **limits)``, built after the last check."""
+    from .store import FILENAME as STORE_FILE
+
+    target = _target(target)
+    folder = writable_folder(out, store=STORE_FILE)
+    _dask_address(dask)
+    method_list, backend_list = _methods(methods), _backends(backends)
+    unit_list = units()
+    _check_plan(len(unit_list), unit, method_list, backend_list, repeat, methods, backends)
+    executor = _Executor(jobs, dask)             # an unreachable --dask is refused here
+    try:
+        make_folder(folder)                      # the last check, before the plan
+        plan = make_plan(unit_list, method_list, backend_list, repeat, target, **limits)
+        return _run(plan, out, executor, quiet)
+    finally:
+        executor.close()
+
+
 def _run(plan, out: str, executor: _Executor, quiet: bool):
     from .bench import Runner
     from .store import Store, load
 
-    with Store(out) as store:            # an unwritable --out fails here, before any work
+    with Store(out) as store:
         with _Progress(quiet) as progress:
             written = Runner(plan, store, executor.executor, executor.jobs, progress).run()
         frame = load(store.path)
@@ -468,23 +493,11 @@ def bench_command(
     failures. --timeout bounds each cell's formation alone; its check and counting have --check-timeout.
     """
     from .bench import bench_plan, summary
-    from .store import FILENAME as STORE_FILE
 
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)
-    target = _target(target)
-    folder = writable_folder(out, store=STORE_FILE)
-    _dask_address(dask)
-    method_list, backend_list = _methods(methods), _backends(backends)
-    robot_list = _robots(robots)
-    _check_plan(len(robot_list), "robot", method_list, backend_list, repeat, methods, backends)
-    executor = _Executor(jobs, dask)             # an unreachable --dask is refused here
-    try:
-        make_folder(folder)                      # the last check, before the plan
-        plan = bench_plan(robot_list, method_list, backend_list, repeat, target,
-                          timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)
-        frame, written, path = _run(plan, out, executor, quiet or json_output)
-    finally:
-        executor.close()
+    frame, written, path = _check_and_run(bench_plan, lambda: _robots(robots), "robot", methods, backends, repeat,
+                                          target, out, jobs, dask, quiet or json_output, timeout=timeout,
+                                          check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)
     table = summary(frame)
 
     def printer(console):
@@ -523,7 +536,6 @@ def scale_command(
     summary fits the growth exponent of formation time and of expression size (operations after CSE).
     """
     from .bench import scale_plan, scale_summary
-    from .store import FILENAME as STORE_FILE
 
     if family != "chain":
         raise CommandLineError(f"--family {family!r} is not known; known: chain")
@@ -531,19 +543,10 @@ def scale_command(
 
     sizes = parse_sizes(n, MAX_CHAIN_DOF, family)  # refused before any cell or reference is formed
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)
-    target = _target(target)
-    folder = writable_folder(out, store=STORE_FILE)
-    _dask_address(dask)
-    method_list, backend_list = _methods(methods), _backends(backends)
-    _check_plan(len(sizes), "size", method_list, backend_list, repeat, methods, backends)
-    executor = _Executor(jobs, dask)             # an unreachable --dask is refused here
-    try:
-        make_folder(folder)                      # the last check, before the plan
-        plan = scale_plan(family, sizes, method_list, backend_list, repeat, target,
-                          timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)
-        frame, written, path = _run(plan, out, executor, quiet or json_output)
-    finally:
-        executor.close()
+    frame, written, path = _check_and_run(functools.partial(scale_plan, family), lambda: sizes, "size", methods,
+                                          backends, repeat, target, out, jobs, dask, quiet or json_output,
+                                          timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol,
+                                          force=force)
     table = scale_summary(frame)
 
     def printer(console):

@@ -257,9 +257,7 @@ def evaluate_command(
     code differs from Pinocchio.
     """
     from .codegen.build import compiler
-    from .evaluate import EvalPlan, EvalRunner, load_frame, open_store
-
-    from .evaluate import FILENAME
+    from .evaluate import FILENAME, EvalPlan, EvalRunner, load_frame, open_store
 
     folder = writable_folder(out, store=FILENAME)
     robot_list = _robots(robots)

@@ -154,10 +154,10 @@ def verify_command(
         raise CommandLineError(f"--timeout must be a finite positive number of seconds, got {timeout:g}")
     names = _method_list(methods)
     model = load_robot(robot)
+    from .engines import CELL_ENGINES
     from .states import bytes_held_per_state
-    from .verify import ENGINES
 
-    check_states_fit(states, bytes_held_per_state(model.dof, copies=2, engine_results=len(ENGINES),
+    check_states_fit(states, bytes_held_per_state(model.dof, copies=2, engine_results=len(CELL_ENGINES),
                                                   canonicals=len(names)), robot)
     console = stdout_console()
     if json_output:

@@ -42,7 +42,7 @@ from typing import Callable
 
 import numpy as np
 
-from .store import Store, StoreError, read_records
+from .store import Store, read_records
 
 FILENAME = "evaluation.jsonl"
 KEY = ("robot", "method", "backend", "function", "build")
@@ -301,16 +301,11 @@ class EvalRunner:
         """Pinocchio for each robot with cells to run, then the cells, ``jobs`` at a time.  Once a
         ``(method, backend)`` is killed (time, memory) on ``chain:N``, its larger chains are recorded as
         skipped: they would only be killed again."""
-        from .bench import stop_cells
+        from .bench import ended_by_store_errors
 
         running: dict[cf.Future, EvalCell] = {}
-        try:
+        with ended_by_store_errors(running):
             return self._run(running)
-        except StoreError:                  # a full disk: stop now (see bench.Runner.run)
-            for future in running:
-                future.cancel()
-            stop_cells()
-            raise
 
     def _run(self, running: dict) -> list[dict]:
         from .bench import KILLED, execute

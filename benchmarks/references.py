@@ -24,7 +24,7 @@ from typing import Sequence
 from eombench.robots.model import ModelError, Robot
 
 from .compare import relative_difference
-from .engines import EngineResult, get_engine
+from .engines import EngineResult, engines_for, get_engine
 from .states import State, random_states
 
 DEFAULT_ENGINES = ("pinocchio", "mujoco", "pybullet", "drake")
@@ -87,8 +87,7 @@ def cross_check(robot: Robot, states: int = 20, seed: int = 0, tol: float = 1e-9
     if robot.is_parametric:
         robot = robot.numeric()
 
-    skipped = {name: why for name in engines if (why := get_engine(name).limit_exceeded(robot)) is not None}
-    engines = tuple(name for name in engines if name not in skipped)
+    engines, skipped = engines_for(robot, engines)
     if len(engines) < 2:
         raise ModelError("; ".join(skipped.values()) + "; fewer than two engines can take it, so there is "
                          "nothing to compare", source=robot.name)

@@ -33,6 +33,7 @@ from eombench.methods.registry import get_method, method_names
 
 from . import reduction
 from .compare import relative_difference
+from .engines import CELL_ENGINES, engines_for
 
 PINOCCHIO_CONSTRAINED_TOL = 1e-9
 """``q̈`` and ``λ`` against Pinocchio's constrained dynamics, relative (hard constraints, the same model)."""
@@ -168,24 +169,17 @@ def _method_vs_engine(numeric: reduction.Canonical, states, results) -> dict:
     return worst
 
 
-ENGINES = ("pinocchio", "mujoco", "pybullet")
-"""The engines each method is compared with."""
-
-
 def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_states: int = 2, seed: int = 0,
-           tol: float = 1e-9, timeout: float = 300.0, engines=ENGINES,
+           tol: float = 1e-9, timeout: float = 300.0, engines=CELL_ENGINES,
            progress=None) -> dict:
     """Run the whole check for one robot; returns the JSON-ready report."""
     from .states import random_states
-
-    from .engines import get_engine
 
     methods = methods or method_names()
     for m in methods:
         get_method(m)   # unknown or unavailable names fail before any work
     # an engine that cannot take the robot at all (a library's or the machine's limit) is left out, said why
-    skipped = {name: why for name in engines if (why := get_engine(name).limit_exceeded(robot.numeric())) is not None}
-    engines = tuple(name for name in engines if name not in skipped)
+    engines, skipped = engines_for(robot.numeric(), engines)
     points = reduction.exact_points(robot, exact_states, seed)
     sampled = random_states(robot.numeric(), states, seed)
     q_states = np.array([q for q, _, _ in sampled]).reshape(len(sampled), robot.dof)

@@ -56,21 +56,15 @@ def report_command(
 def _evaluation_rows(path: str) -> bool:
     """Whether the ``evaluation.jsonl`` at ``path`` has a row; one with lines but none of them a row of
     ``eombench evaluate`` is refused (one line) before the report is built."""
-    import json
-    from pathlib import Path
-
     from eombench.benchmarks.evaluate import KEY
+    from eombench.benchmarks.store import read_records
 
-    lines = [line for line in Path(path).read_text(encoding="utf-8", errors="replace").splitlines() if line.strip()]
-    for line in lines:
-        try:
-            row = json.loads(line)
-        except ValueError:
-            continue
-        if isinstance(row, dict) and all(k in row for k in KEY):
-            return True
+    rows, skipped = read_records(path)              # one sentence per line that is not a JSON row
+    if any(all(k in row for k in KEY) for row in rows):
+        return True
+    lines = len(rows) + len(skipped)
     if lines:
-        raise CommandLineError(f"{path}: none of its {len(lines)} lines is a row of 'eombench evaluate' (with "
+        raise CommandLineError(f"{path}: none of its {lines} lines is a row of 'eombench evaluate' (with "
                                f"{', '.join(KEY)}); give the folder of an evaluate run, or run 'eombench evaluate' "
                                "into it again")
     return False

@@ -21,7 +21,8 @@ import importlib
 
 from .base import EngineResult, ReferenceEngine
 
-__all__ = ["CELL_ENGINES", "ENGINES", "EngineResult", "EngineUnavailable", "ReferenceEngine", "get_engine"]
+__all__ = ["CELL_ENGINES", "ENGINES", "EngineResult", "EngineUnavailable", "ReferenceEngine", "engines_for",
+           "get_engine"]
 
 
 class EngineUnavailable(ImportError):
@@ -89,3 +90,10 @@ def get_engine(name: str) -> type[ReferenceEngine]:
         return ENGINES[name]
     except KeyError:
         raise ValueError(f"unknown reference engine '{name}'; choose one of {', '.join(ENGINES)}") from None
+
+
+def engines_for(robot, names) -> tuple[tuple[str, ...], dict[str, str]]:
+    """The engines of ``names`` that can take ``robot``, in their order, and for each of the others why it
+    cannot (:meth:`~.base.ReferenceEngine.limit_exceeded`): asked before any engine builds a model."""
+    left_out = {name: why for name in names if (why := get_engine(name).limit_exceeded(robot)) is not None}
+    return tuple(name for name in names if name not in left_out), left_out
