@@ -19,6 +19,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(QUIET_EDITABLE) $(BIN)/python -m pip install --quiet -e ".[test,peers]"
 	@$(BIN)/python -m eombench.graph.casadi_reader
+	@$(BIN)/python -m eombench.graph.symengine_reader
 	@touch $(STAMP)
 
 setup: $(STAMP)

@@ -337,3 +337,77 @@ def test_type_codes_are_read_from_this_symengine():
                     "cos": se.cos(y), "constant": se.E}.items():
         assert e.__reduce__()[1][0][14] == fmt["codes"][name], name
     assert fmt["constants"] == {"pi": math.pi, "E": math.e}
+
+
+# ---------------------------------------------------------------------------
+# The compiled reader: node for node the Python reader's graph
+# ---------------------------------------------------------------------------
+
+
+def _compiled(exprs) -> dag.Graph | None:
+    fmt = symengine_reader._symengine_format()
+    assert symengine_reader.build() is not None, "the compiled symengine reader was not built (make setup builds it)"
+    data = se.Function(symengine_reader._CONTAINER)(*[se.sympify(e) for e in exprs]).__reduce__()[1][0]
+    return symengine_reader._parse_compiled(data, fmt)
+
+
+def _assert_identical(new: dag.Graph, old: dag.Graph) -> None:
+    """The same lists: every node's type, children, value and the value's type, in the same order."""
+    assert new.op == old.op
+    assert new.args == old.args
+    assert [(type(v), v) for v in new.value] == [(type(v), v) for v in old.value]
+    assert new.outputs == old.outputs
+
+
+def _float_exponent(g: dag.Graph) -> bool:
+    """A power with a floating exponent (x**1.0, x**pi): the compiled reader leaves those to Python, whose keys
+    equate 2 and 2.0."""
+    return any(op == dag.POW and isinstance(v, float) for op, v in zip(g.op, g.value))
+
+
+@pytest.mark.parametrize("k", range(len(HAND_PICKED)))
+def test_the_compiled_reader_gives_the_python_readers_graph(k):
+    e = HAND_PICKED[k]
+    old = _parsed([e])
+    if _float_exponent(old):
+        assert _compiled([e]) is None
+        _assert_identical(symengine_reader.from_symengine([e]), old)
+    else:
+        _assert_identical(_compiled([e]), old)
+
+
+def test_the_compiled_reader_shares_nodes_as_the_python_reader_does():
+    exprs = [e for e in HAND_PICKED if not _float_exponent(_parsed([e]))]
+    _assert_identical(_compiled(exprs), _parsed(exprs))
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(PROGRAMS)
+def test_random_shared_expressions_read_compiled_give_the_python_readers_graph(program):
+    exprs = _run(program)
+    try:
+        old = _parsed(exprs)
+    except symengine_reader._Unparsed:
+        assert _compiled(exprs) is None
+        return
+    new = _compiled(exprs)
+    if _float_exponent(old):
+        assert new is None
+    else:
+        _assert_identical(new, old)
+
+
+def test_a_formed_result_read_compiled_is_the_python_readers_graph():
+    robot = get_robot("chain:5").numeric()
+    for method in ("kane", "lagrange"):
+        exprs = get_method(method).form(robot, "symengine").residuals
+        _assert_identical(_compiled(exprs), _parsed(exprs))
+
+
+def test_damaged_bytes_are_refused_by_the_compiled_reader():
+    fmt = symengine_reader._symengine_format()
+    assert symengine_reader.build() is not None
+    data = se.Function(symengine_reader._CONTAINER)(_nested(3), x * y).__reduce__()[1][0]
+    assert symengine_reader._parse_compiled(data, fmt) is not None
+    for broken in (data[:-1], data + b"\x00", data[:len(data) // 2], data[:5], b"\x00" + data[1:]):
+        assert symengine_reader._parse_compiled(broken, fmt) is None

@@ -32,19 +32,15 @@ caller then takes the instruction-by-instruction path, which decides.
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import shutil
 import struct
-import subprocess
-import tempfile
 from collections.abc import Sequence
 
 import casadi
 import casadi as ca
 import numpy as np
 
-from eombench.cache import cache_dir
+from eombench.graph import compiled
 from eombench.graph.dag import ADD, CONST, COS, MUL, POW, SIN, SYM, Graph, GraphBuilder
 
 SAMPLE = 256          # instructions checked against casadi's accessors besides the first and last
@@ -87,46 +83,19 @@ _SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "casadi_rows.
 _COMPILED: list = []       # [function or None] once tried
 
 
-def _library_path(ca) -> str:
-    """Where the compiled reader of this casadi is kept (one per source and casadi build)."""
-    home = os.path.dirname(os.path.abspath(ca.__file__))
-    with open(_SOURCE, "rb") as f:
-        digest = hashlib.sha256(f.read() + home.encode() + ca.__version__.encode()).hexdigest()[:16]
-    return os.path.join(cache_dir(), f"casadi_rows-{digest}.so")
-
-
 def build(ca=None, *, quiet: bool = True) -> str | None:
     """Compile the reader (``casadi_rows.cpp``) against this casadi's headers and library, once
     per machine; the library's path, or ``None`` if there is no compiler or the build fails
     (the serialization and the accessors are then read instead)."""
 
     ca = casadi if ca is None else ca
-    target = _library_path(ca)
-    if os.path.exists(target):
-        return target
     home = os.path.dirname(os.path.abspath(ca.__file__))
     libraries = sorted(n for n in os.listdir(home) if n.startswith("libcasadi.so"))
-    compiler = os.environ.get("CXX") or shutil.which("c++") or shutil.which("g++")
-    if not libraries or compiler is None or not os.path.isdir(os.path.join(home, "include")):
+    if not libraries or not os.path.isdir(os.path.join(home, "include")):
         return None
-    os.makedirs(os.path.dirname(target), exist_ok=True)
-    fd, temporary = tempfile.mkstemp(suffix=".so", dir=os.path.dirname(target))
-    os.close(fd)
-    command = [compiler, "-O2", "-shared", "-fPIC", "-std=c++17", "-I", os.path.join(home, "include"), _SOURCE,
-               "-o", temporary, "-L", home, f"-l:{libraries[0]}", f"-Wl,-rpath,{home}"]
-    try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=300)
-        if done.returncode != 0:
-            if not quiet:
-                print(done.stderr.strip().splitlines()[-1] if done.stderr.strip() else "build failed")
-            return None
-        os.replace(temporary, target)            # atomic: two cells building at once both succeed
-        return target
-    except (OSError, subprocess.SubprocessError):
-        return None
-    finally:
-        if os.path.exists(temporary):
-            os.remove(temporary)
+    return compiled.library(_SOURCE, identity=(home + ca.__version__).encode(), quiet=quiet,
+                            flags=["-I", os.path.join(home, "include"), "-L", home, f"-l:{libraries[0]}",
+                                   f"-Wl,-rpath,{home}"])
 
 
 def _compiled_reader(ca):

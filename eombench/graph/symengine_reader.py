@@ -3,13 +3,17 @@ shared graph), or by a walk over ``.args`` where that reader cannot."""
 
 from __future__ import annotations
 
+import ctypes
 import math
+import os
 import struct
 from collections.abc import Sequence
 from fractions import Fraction
 
+import numpy as np
 import symengine as se
 
+from eombench.graph import compiled
 from eombench.graph.dag import (
     ADD,
     CONST,
@@ -79,12 +83,94 @@ def from_symengine(exprs: Sequence) -> Graph:
         except Exception:  # noqa: BLE001 - e.g. SymEngine cannot serialize a type: the walk decides
             data = None
         if data is not None:
+            graph = _parse_compiled(data, fmt)
+            if graph is not None:
+                return graph
             builder = GraphBuilder()
             try:
                 return builder.graph(_parse_symengine(data, fmt, builder))
             except _Unparsed:
                 pass
     return _symengine_walk(exprs)
+
+
+# -- the compiled reader -----------------------------------------------------------------------
+
+_SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "symengine_graph.cpp")
+_COMPILED: list = []       # [library or None] once tried
+_CODES = ("integer", "rational", "real", "symbol", "add", "mul", "pow", "sin", "cos", "constant", "container")
+
+
+def build(*, quiet: bool = True) -> str | None:
+    """Compile the reader (``symengine_graph.cpp``: no SymEngine header, only the bytes' format), once per
+    machine; the library's path, or ``None`` without a compiler (the Python reader is then used)."""
+    return compiled.library(_SOURCE, quiet=quiet)
+
+
+def _compiled_library():
+    if not _COMPILED:
+        lib = None
+        try:
+            path = build()
+            if path is not None:
+                lib = ctypes.CDLL(path)
+                lib.eombench_se_read.restype = ctypes.c_void_p
+                lib.eombench_se_read.argtypes = [ctypes.c_char_p, ctypes.c_int64, ctypes.c_void_p, ctypes.c_int,
+                                                 ctypes.c_char_p, ctypes.c_void_p, ctypes.c_int]
+                lib.eombench_se_sizes.argtypes = [ctypes.c_void_p, ctypes.c_void_p]
+                lib.eombench_se_copy.argtypes = [ctypes.c_void_p] + [ctypes.c_void_p] * 8
+                lib.eombench_se_free.argtypes = [ctypes.c_void_p]
+        except (OSError, AttributeError):
+            lib = None
+        _COMPILED.append(lib)
+    return _COMPILED[0]
+
+
+def _parse_compiled(data: bytes, fmt: dict) -> Graph | None:
+    """The graph of the serialized ``f(e1, e2, ...)`` by the compiled reader, node for node the one
+    :func:`_parse_symengine` builds; ``None`` where it is not built or does not know the bytes (the Python reader
+    then decides).  About 50 times faster: the Python reader costs ~20 µs an object, and a SymEngine formation
+    makes millions of them for a few seconds of its own work."""
+    lib = _compiled_library()
+    if lib is None:
+        return None
+    codes = np.array([fmt["codes"][name] for name in _CODES], dtype=np.int64)
+    names = list(fmt["constants"])
+    values = np.array([fmt["constants"][name] for name in names], dtype=np.float64)
+    handle = lib.eombench_se_read(data, len(data), codes.ctypes.data, int(fmt["symbol_flag"]),
+                                  b"".join(name.encode() + b"\0" for name in names), values.ctypes.data, len(names))
+    if not handle:
+        return None
+    try:
+        sizes = np.zeros(4, dtype=np.int64)
+        lib.eombench_se_sizes(handle, sizes.ctypes.data)
+        n, m, t, o = (int(x) for x in sizes)
+        op, offsets = np.empty(n, np.int8), np.empty(n + 1, np.int64)
+        args, kind, text_end = np.empty(max(m, 1), np.int32), np.empty(n, np.int8), np.empty(n, np.int64)
+        text, real, outputs = np.empty(max(t, 1), np.uint8), np.empty(n, np.float64), np.empty(max(o, 1), np.int32)
+        lib.eombench_se_copy(handle, *(a.ctypes.data for a in (op, offsets, args, kind, text_end, text, real,
+                                                                 outputs)))
+    finally:
+        lib.eombench_se_free(handle)
+    flat, bounds = args[:m].tolist(), offsets.tolist()
+    value: list = [None] * n
+    texts, ends, reals, kinds = text[:t].tobytes(), text_end.tolist(), real.tolist(), kind.tolist()
+    try:
+        for k in np.flatnonzero(kind).tolist():
+            raw = texts[ends[k - 1] if k else 0:ends[k]]
+            kk = kinds[k]
+            if kk == 1:
+                value[k] = raw.decode()
+            elif kk == 2:
+                value[k] = int(raw)
+            elif kk == 3:
+                p, q = raw.split(b"/")
+                value[k] = Fraction(int(p), int(q))
+            else:
+                value[k] = reals[k]
+    except (ValueError, UnicodeDecodeError):
+        return None
+    return Graph(op.tolist(), [tuple(flat[a:b]) for a, b in zip(bounds, bounds[1:])], value, outputs[:o].tolist())
 
 
 _CONTAINER = "eombench_outputs"      # the function symbol whose arguments are the outputs
@@ -327,3 +413,11 @@ def _parse_symengine(data: bytes, fmt: dict, builder: GraphBuilder) -> list[int]
         raise _Unparsed(str(exc)) from None
 
 
+
+
+if __name__ == "__main__":          # `make setup`: build the compiled reader once
+    import sys
+
+    if build(quiet=False) is None:
+        print("eombench: the compiled symengine reader could not be built; symengine graphs are read in Python "
+              "instead (slower)", file=sys.stderr)
