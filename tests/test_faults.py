@@ -20,7 +20,7 @@ from test_bench import eombench
 
 from eombench.benchmarks.results.analysis import scale_summary
 from eombench.benchmarks.results.load import load_results
-from eombench.benchmarks.results.schema import PREDICTED
+from eombench.benchmarks.results.schema import CHECK_STOPPED, PREDICTED
 from eombench.benchmarks.results.store import Store, read_records
 from eombench.benchmarks.runner import bench as bench_runner
 from eombench.benchmarks.runner.bench import Cell, Plan, Runner, predicted_formation, scale_plan
@@ -118,6 +118,34 @@ def test_a_dask_worker_killed_mid_cell_leaves_no_duplicate_and_no_lost_row(fault
     keys = [(r["method"], r["repetition"]) for r in rows]
     assert not problems and sorted(keys) == [(m, r) for m in ("kills_its_worker", "newton_euler") for r in range(2)]
     assert all(r["status"] == "ok" and r["equivalent"] for r in rows), json.dumps(rows, default=str)[:2000]
+
+
+def test_a_scale_group_stops_after_a_check_that_ran_past_its_limit(monkeypatch, tmp_path):
+    """The check of N = 6 runs past its limit (the cell process reports it so; here the runner's decision alone is
+    under test): N = 7 and 8 are not run, their rows and the summary say it was the harness's check that stopped
+    the series, not the formation; a check that finishes (a bench group too) stops nothing."""
+    started = []
+
+    def execute(spec, *limits):
+        if spec["kind"] == "reference":
+            return {"status": "error", "error": "no reference in this test"}
+        n = int(spec["robot"].split(":")[1])
+        started.append(n)
+        return {"status": "ok", "dof": n, "equations_s": 0.01 * n, "wall_s": 1.0,
+                "check_status": "timeout" if n == 6 else "done"}
+
+    monkeypatch.setattr(bench_runner, "execute", execute)
+    plan = scale_plan("chain", [4, 5, 6, 7, 8], ["newton_euler"], ["casadi"], target="tau", timeout=10,
+                      check_timeout=30, memory_mb=4000)
+    with Store(tmp_path) as store, cf.ThreadPoolExecutor(1) as pool:
+        rows = bench_runner.Runner(plan, store, pool, 1).run()
+    by_n = {r["dof"]: r for r in rows}
+    assert started == [4, 5, 6]
+    assert [by_n[n]["status"] for n in range(4, 9)] == ["ok"] * 3 + ["skipped"] * 2
+    assert by_n[7]["error"] == (f"{CHECK_STOPPED} = 6 ran past its time limit of 30 s (the harness's limit, not the "
+                                "formation's: N = 6 formed in 0.06 s)") == by_n[8]["error"]
+    summary = scale_summary(load_results(tmp_path))
+    assert list(summary.stopped) == ["the check's limit (the harness's) before N = 7"] and list(summary.n_max) == [6]
 
 
 def test_the_prediction_is_the_power_law_through_the_last_three_sizes():

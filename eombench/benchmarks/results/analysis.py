@@ -13,6 +13,7 @@ import pandas as pd
 
 from eombench.benchmarks.results.schema import (
     CELL_COLUMNS,
+    CHECK_STOPPED,
     EVALUATION_FILENAME,
     EVALUATION_KEY,
     KILLED,
@@ -248,6 +249,8 @@ def stopped_at(g) -> str:
     kind = first.status.split(" ")[0]                     # a summary's status is a tally: "skipped ×2"
     if kind == "skipped" and str(first.get("error") or "").startswith(PREDICTED):
         return f"formation predicted over the limit at N = {n}"
+    if kind == "skipped" and str(first.get("error") or "").startswith(CHECK_STOPPED):
+        return f"the check's limit (the harness's) before N = {n}"
     return f"{'formation ' if kind in KILLED else ''}{kind} at N = {n}"
 
 

@@ -71,6 +71,11 @@ PREDICTED = "not run: the formation at N"
 """How the error of a ``scale`` cell skipped on its predicted formation time begins (the power law of its
 group's last sizes put it over the time limit; :mod:`eombench.benchmarks.runner.bench`)."""
 
+CHECK_STOPPED = "not run: the check at N"
+"""How the error of a ``scale`` cell skipped after the check of a smaller size ran past its limit begins: the check
+is the harness's own work, and a larger size's would only run past it again, so the series stops there, and says
+that it was the harness's limit, not the method's."""
+
 REFUSED = ("not applicable", "unavailable")
 """A peer that cannot take the cell: the same for every cell of its group (repetitions, larger N)."""
 
@@ -107,6 +112,7 @@ PINOCCHIO_BACKENDS = {"c++": "O3-native", "python": "python"}
 """Pinocchio's rows: its C++ (built like the generated C at ``-O3 -march=native``) and its Python bindings."""
 
 
-__all__ = ["CELL_COLUMNS", "DEFAULT_BENCH_TARGETS", "EVALUATION_FILENAME", "EVALUATION_KEY", "GENERATED_BUILDS",
-           "KILLED", "NO_PEER_FORMS", "PINOCCHIO", "PINOCCHIO_BACKENDS", "REFUSED", "ROW_FIELDS", "SECONDS", "STATUSES",
+__all__ = ["CELL_COLUMNS", "CHECK_STOPPED", "DEFAULT_BENCH_TARGETS", "EVALUATION_FILENAME", "EVALUATION_KEY",
+           "GENERATED_BUILDS", "KILLED", "NO_PEER_FORMS", "PINOCCHIO", "PINOCCHIO_BACKENDS", "REFUSED", "ROW_FIELDS",
+           "SECONDS", "STATUSES",
            "TARGETS", "TERMS", "TITLES", "parse_targets"]

@@ -12,7 +12,8 @@ another repetition would only be killed again).  In ``scale`` a group also stops
 before a cell that would be killed: when the power law through its last three
 sizes (:func:`predicted_formation`) puts the next size's formation over the time
 limit, the rest is ``skipped`` with that prediction, and the limit is not spent
-on a cell whose end is known.  Groups run side by side on
+on a cell whose end is known; and after a size whose check ran past its own limit
+(the harness's work, not the method's: said so in the rows and the summary).  Groups run side by side on
 ``jobs`` workers: threads of this process (``--jobs``), or a dask.distributed
 cluster (``--dask ADDRESS``) through its ``concurrent.futures`` executor.
 Either way a worker only starts the cell's process
@@ -51,7 +52,7 @@ from datetime import UTC, datetime
 
 from eombench.benchmarks.harness.verdict import DEFAULT_TOL, REFERENCE, judge
 from eombench.benchmarks.peers import NOT_APPLICABLE, PEERS
-from eombench.benchmarks.results.schema import KILLED, PREDICTED, REFUSED, ROW_FIELDS, SECONDS, TERMS
+from eombench.benchmarks.results.schema import CHECK_STOPPED, KILLED, PREDICTED, REFUSED, ROW_FIELDS, SECONDS, TERMS
 from eombench.benchmarks.results.store import Store, write_atomically
 from eombench.benchmarks.runner.protocol import DEFAULT_CHECK_TIMEOUT
 from eombench.benchmarks.runner.provenance import environment, source_hash
@@ -266,9 +267,9 @@ class Runner:
                     while group:
                         written.append(self._skip(group.pop(0), row))
                 elif self.plan.kind == "scale" and row["status"] == "ok" and group:
-                    prediction = self._prediction(history[gi], row, group[0])
-                    while prediction and group:
-                        written.append(self._skip(group.pop(0), prediction))
+                    cause = self._check_stopped(row) or self._prediction(history[gi], row, group[0])
+                    while cause and group:
+                        written.append(self._skip(group.pop(0), cause))
         return written
 
     def _dof(self, robot: str) -> int | None:
@@ -302,6 +303,19 @@ class Runner:
                 "error": f"{PREDICTED} = {n} was predicted at {predicted:.3g} s, over the limit of "
                          f"{self.plan.timeout:g} s (N^{k:.2f} through N = {', '.join(map(str, sizes))}: "
                          f"{seconds:.3g} s at N = {row['dof']})"}
+
+    def _check_stopped(self, row: dict) -> dict | None:
+        """The cause of skipping the rest of a ``scale`` group whose check (the harness's own work) ran past its
+        limit at this size, else ``None``: a larger size's check would only run past it again."""
+        if row.get("check_status") not in KILLED:
+            return None
+        point = formation_point(row)
+        formed = f": N = {row['dof']} formed in {point[1]:.3g} s" if point else ""
+        limit = (f"its time limit of {self.plan.check_timeout:g} s" if row["check_status"] == "timeout"
+                 else f"the memory limit of {self.plan.memory_mb:g} MB")
+        return {"status": "predicted",
+                "error": f"{CHECK_STOPPED} = {row['dof']} ran past {limit} (the harness's limit, not the "
+                         f"formation's{formed})"}
 
     def _skip(self, cell: Cell, cause: dict) -> dict:
         """The row of a cell not run: ``skipped`` after a cell of its group was killed or predicted over the limit
