@@ -40,7 +40,8 @@ def environment() -> dict:
 
 SHARED_SOURCES = ("eombench.methods.algebra", "eombench.methods.backends", "eombench.methods.base",
                   "eombench.methods.kinematics", "eombench.graph.dag", "eombench.graph.sympy_reader",
-                  "eombench.graph.symengine_reader", "eombench.graph.casadi_reader", "eombench.graph:casadi_rows.cpp",
+                  "eombench.graph.symengine_reader", "eombench.graph:symengine_graph.cpp",
+                  "eombench.graph.casadi_reader", "eombench.graph:casadi_rows.cpp", "eombench.graph.compiled",
                   "eombench.benchmarks.harness.canonical", "eombench.benchmarks.harness.reduction",
                   "eombench.benchmarks.runner.cell")
 """The sources whose code decides a cell's result, besides the method's own file (asv's habit: results of
