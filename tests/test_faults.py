@@ -120,10 +120,9 @@ def test_a_dask_worker_killed_mid_cell_leaves_no_duplicate_and_no_lost_row(fault
     assert all(r["status"] == "ok" and r["equivalent"] for r in rows), json.dumps(rows, default=str)[:2000]
 
 
-def test_a_scale_group_stops_after_a_check_that_ran_past_its_limit(monkeypatch, tmp_path):
-    """The check of N = 6 runs past its limit (the cell process reports it so; here the runner's decision alone is
-    under test): N = 7 and 8 are not run, their rows and the summary say it was the harness's check that stopped
-    the series, not the formation; a check that finishes (a bench group too) stops nothing."""
+def _stub_cells(monkeypatch, result_of) -> list[int]:
+    """Cells of chain:N that report ``result_of(N)`` without a process (the runner's decisions alone are under
+    test); the sizes started, in order."""
     started = []
 
     def execute(spec, *limits):
@@ -131,10 +130,18 @@ def test_a_scale_group_stops_after_a_check_that_ran_past_its_limit(monkeypatch, 
             return {"status": "error", "error": "no reference in this test"}
         n = int(spec["robot"].split(":")[1])
         started.append(n)
-        return {"status": "ok", "dof": n, "equations_s": 0.01 * n, "wall_s": 1.0,
-                "check_status": "timeout" if n == 6 else "done"}
+        return {"status": "ok", "dof": n, **result_of(n)}
 
     monkeypatch.setattr(bench_runner, "execute", execute)
+    return started
+
+
+def test_a_scale_group_stops_after_a_check_that_ran_past_its_limit(monkeypatch, tmp_path):
+    """The check of N = 6 runs past its limit (the cell process reports it so; here the runner's decision alone is
+    under test): N = 7 and 8 are not run, their rows and the summary say it was the harness's check that stopped
+    the series, not the formation; the checks that finished before stopped nothing."""
+    started = _stub_cells(monkeypatch, lambda n: {"equations_s": 0.01 * n, "wall_s": 1.0,
+                                                  "check_status": "timeout" if n == 6 else "done"})
     plan = scale_plan("chain", [4, 5, 6, 7, 8], ["newton_euler"], ["casadi"], target="tau", timeout=10,
                       check_timeout=30, memory_mb=4000)
     with Store(tmp_path) as store, cf.ThreadPoolExecutor(1) as pool:
@@ -161,16 +168,7 @@ def test_a_scale_group_stops_before_the_size_predicted_over_its_limit(monkeypatc
     """Cells whose formation takes 0.02 N² s (what their processes would report; here the runner's decision alone is
     under test) under a 1.2 s limit: N = 4..7 form (0.98 s at 7); N = 8 is predicted at 1.28 s and is skipped with
     that prediction, not run to be killed; N = 9 after it; the summary says where and why."""
-    started = []
-
-    def execute(spec, *limits):
-        if spec["kind"] == "reference":
-            return {"status": "error", "error": "no reference in this test"}
-        n = int(spec["robot"].split(":")[1])
-        started.append(n)
-        return {"status": "ok", "dof": n, "equations_s": 0.02 * n ** 2, "wall_s": 0.02 * n ** 2}
-
-    monkeypatch.setattr(bench_runner, "execute", execute)
+    started = _stub_cells(monkeypatch, lambda n: {"equations_s": 0.02 * n ** 2, "wall_s": 0.02 * n ** 2})
     plan = scale_plan("chain", [4, 5, 6, 7, 8, 9], ["newton_euler"], ["casadi"], target="tau", timeout=1.2,
                       memory_mb=4000)
     with Store(tmp_path) as store, cf.ThreadPoolExecutor(1) as pool:
