@@ -146,10 +146,11 @@ def test_a_cell_over_its_time_limit_is_killed_and_recorded_as_timeout_soon_after
     assert 0 < result["startup_s"] and 3.0 <= result["wall_s"] - result["startup_s"] < 5.0
 
 
-def test_a_check_over_its_own_limit_keeps_the_formation_and_its_counts_and_does_not_stop_the_group(tmp_path):
+def test_a_check_over_its_own_limit_keeps_the_formation_and_its_counts_and_does_not_stop_a_bench_group(tmp_path):
     # chain:16 on casadi forms in ~0.4 s and its check takes ~1 s, of which the count of τ is the first
-    # 0.05 s: a 0.4 s check limit cuts the check only, after that count
-    plan = Plan("scale", [[Cell("chain:15", "newton_euler", "casadi"), Cell("chain:16", "newton_euler", "casadi")]],
+    # 0.05 s: a 0.4 s check limit cuts the check only, after that count.  (A scale series stops there instead:
+    # tests/test_faults.py::test_a_scale_group_stops_after_a_check_that_ran_past_its_limit.)
+    plan = Plan("bench", [[Cell("chain:15", "newton_euler", "casadi"), Cell("chain:16", "newton_euler", "casadi")]],
                 timeout=120, memory_mb=8000, check_timeout=0.4)
     rows = _run_plan(plan, tmp_path)
     assert [r["status"] for r in rows] == ["ok", "ok"]                 # no formation timeout, nothing skipped

@@ -9,9 +9,12 @@ would (:func:`plugins.install_entry_points`), visible to every child process.
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 import signal
 import time
+
+import psutil
 
 from eombench.methods.base import FormationMethod
 from eombench.methods.builtin.newton_euler import Method as NewtonEuler
@@ -58,8 +61,8 @@ class Hangs(FormationMethod):
 
 
 class KillsItsWorker(FormationMethod):
-    """The first time it runs (no file at ``$EOMBENCH_TEST_MARKER``), creates that file and SIGKILLs its
-    parent — the dask worker that started the cell — then waits to die with it; after that it forms
+    """The first time it runs (no file at ``$EOMBENCH_TEST_MARKER``), creates that file and SIGKILLs the dask
+    worker that started the cell (its parent, or its fork server's) — then waits to die with it; after that it forms
     Newton–Euler's equations."""
 
     name = "kills_its_worker"
@@ -72,8 +75,36 @@ class KillsItsWorker(FormationMethod):
             fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
         except FileExistsError:
             return _newton_euler(self, robot, backend)
-        os.write(fd, str(os.getppid()).encode())
+        worker = psutil.Process(os.getppid())          # the cell's parent: the worker, or the fork server it started
+        while "eombench.benchmarks.runner.cell" in " ".join(worker.cmdline()):
+            worker = worker.parent()
+        os.write(fd, str(worker.pid).encode())
         os.close(fd)
-        os.kill(os.getppid(), signal.SIGKILL)
+        worker.send_signal(signal.SIGKILL)
         time.sleep(60)
         raise RuntimeError("the worker outlived its SIGKILL")
+
+
+class ReportsItsProcess(FormationMethod):
+    """Forms Newton–Euler's equations and writes its process id, its parent's id and command line, and the number
+    of entries in SymPy's caches before and after the formation, to a new file in ``$EOMBENCH_TEST_REPORTS``."""
+
+    name = "reports_its_process"
+    title = "Newton–Euler that says which process it runs in"
+    equations = ("10.9",)
+
+    def _form(self, robot, backend):
+        from sympy.core.cache import CACHE
+
+        def cached() -> int:
+            return sum(f.cache_info().currsize for f in CACHE)
+
+        parent = psutil.Process(os.getppid())
+        report = {"pid": os.getpid(), "ppid": parent.pid, "parent": " ".join(parent.cmdline()),
+                  "sympy_cache": cached()}
+        formed = _newton_euler(self, robot, backend)
+        report["sympy_cache_after"] = cached()
+        path = os.path.join(os.environ["EOMBENCH_TEST_REPORTS"], f"{os.getpid()}.json")
+        with open(path, "w") as f:
+            json.dump(report, f)
+        return formed

@@ -1,9 +1,11 @@
 """One benchmark cell, in a fresh Python process: ``python -m eombench.benchmarks.runner.cell``.
 
 The parent (:mod:`eombench.benchmarks.runner.supervisor`, for either runner) writes the cell's spec as JSON
-to stdin and reads one line ``EOMBENCH-RESULT {...}`` from stdout.  The child
-imports only what the cell needs, so that nothing formed before (SymPy's
-cache, a warm CasADi) makes a repetition meaningless.
+to stdin and reads one line ``EOMBENCH-RESULT {...}`` from stdout.  The child is
+a process of its own — forked from the fork server (:func:`serve`), which has
+imported what every cell imports and formed nothing, or its own interpreter
+(``EOMBENCH_FORK_SERVER=0``) — so that nothing formed before (SymPy's cache, a
+warm CasADi) makes a repetition meaningless.
 
 What a cell does, for ``(robot, method, backend, repetition, target)``, in two
 phases with limits of their own (the parent reads the phase lines
@@ -48,6 +50,7 @@ import importlib
 import json
 import os
 import sys
+import traceback
 from datetime import UTC, datetime
 
 from eombench.benchmarks.runner.child import (
@@ -68,6 +71,12 @@ JOBS = {"cell": ("eombench.benchmarks.runner.bench_cell", "run_cell"),
 """Each job of :data:`~.protocol.JOBS`: the module and function that run it (imported when its spec comes)."""
 
 
+_ENVIRONMENT: dict = {}
+"""The environment of the cells of a fork server, read once before its first fork (:func:`serve`): the versions,
+the machine and the commit of the code it imported (two ``git`` calls and five metadata lookups a cell
+otherwise)."""
+
+
 def run(spec: dict) -> dict:
     """The result of ``spec``'s job, with its provenance; an error of the job is its result (``error``, or
     ``memory`` for an allocation that failed)."""
@@ -82,7 +91,7 @@ def run(spec: dict) -> dict:
             result = {"status": "memory", "error": memory_error(error, "formation"), "peak_rss_mb": peak_rss_mb()}
         else:
             result = {"status": "error", "error": error_text(error)}
-    result["environment"] = environment()
+    result["environment"] = _ENVIRONMENT or environment()
     result["finished"] = datetime.now(UTC).isoformat(timespec="seconds")
     return result
 
@@ -97,5 +106,75 @@ def main() -> int:
     return 0
 
 
+# ---------------------------------------------------------------------------
+# The fork server: each cell a fresh process, without each paying the imports
+# ---------------------------------------------------------------------------
+
+def serve(control: int) -> int:
+    """``python -m eombench.benchmarks.runner.cell --fork-server FD``: import what every cell imports before its
+    formation begins (the jobs' modules: SymPy, SymEngine, CasADi, NumPy, the methods and the harness — about 0.6 s a
+    cell otherwise), then fork one child per request on the socket ``FD``.
+
+    A request (:func:`~eombench.benchmarks.runner.supervisor.execute`) is one message with the child's stdin,
+    stdout and stderr as passed descriptors; the child puts them in place and is a cell like any other
+    (:func:`main`: it reads its spec, dies with its parent, arms its own memory limit, prints its phases and result).
+    Nothing is formed here before a fork, so no cache of a symbolic engine is warm in a child (the supervisor
+    starts a new server when eombench's sources or the environment change); the server answers each request with
+    the child's pid, and each child's end with its exit code (negative: the signal), as ``Popen.returncode`` says it.
+    """
+    import gc
+    import select
+    import socket
+
+    set_parent_death_signal()
+    for module in dict.fromkeys(m for m, _ in JOBS.values()):
+        importlib.import_module(module)
+    importlib.import_module("eombench.methods.registry").method_entries()     # the methods, plugins included
+    _ENVIRONMENT.update(environment())
+    sock = socket.socket(fileno=control)
+    gc.collect()
+    gc.freeze()                      # the children's collections leave the imported objects' pages shared
+    children: set[int] = set()
+    while True:
+        ready, _, _ = select.select([sock], [], [], 0.01)
+        while children:
+            pid, status = os.waitpid(-1, os.WNOHANG)
+            if pid == 0:
+                break
+            children.discard(pid)
+            sock.send(json.dumps({"pid": pid, "returncode": os.waitstatus_to_exitcode(status)}).encode())
+        if not ready:
+            continue
+        message, fds, _, _ = socket.recv_fds(sock, 4096, 3)
+        if not message:              # the supervisor is gone: its children die with this process
+            return 0
+        if len(fds) != 3:
+            for fd in fds:
+                os.close(fd)
+            sock.send(json.dumps({"id": json.loads(message)["id"], "pid": None}).encode())
+            continue
+        pid = os.fork()
+        if pid == 0:
+            code = 1
+            try:
+                sock.close()
+                for target, fd in enumerate(fds):
+                    os.dup2(fd, target)
+                    os.close(fd)
+                code = main()
+            except BaseException:  # noqa: BLE001 - a child never returns into the server's loop
+                traceback.print_exc()
+            finally:
+                sys.stdout.flush()
+                sys.stderr.flush()
+                os._exit(code)
+        for fd in fds:
+            os.close(fd)
+        children.add(pid)
+        sock.send(json.dumps({"id": json.loads(message)["id"], "pid": pid}).encode())
+
+
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["--fork-server"]:
+        sys.exit(serve(int(sys.argv[2])))
     sys.exit(main())

@@ -1,5 +1,6 @@
-"""The supervisor: starts a cell's process (``python -m eombench.benchmarks.runner.cell``) and watches it — its phases,
-their time limits, its memory — on any worker (threads or dask), and says how it ended."""
+"""The supervisor: starts a cell's process — forked by this process's fork server (:class:`ForkServer`), or
+``python -m eombench.benchmarks.runner.cell`` — and watches it — its phases, their time limits, its memory — on any
+worker (threads or dask), and says how it ended."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import contextlib
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import threading
@@ -65,9 +67,13 @@ def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float |
     """
     check_timeout = timeout if check_timeout is None else check_timeout
     start = time.perf_counter()
-    spec = {**spec, "parent": os.getpid(), "memory_mb": memory_mb}   # the cell arms its own hard limit too
-    proc = subprocess.Popen([sys.executable, "-m", "eombench.benchmarks.runner.cell"], stdin=subprocess.PIPE,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    server = _fork_server()
+    proc = server.start() if server is not None else None
+    if proc is None:
+        proc = subprocess.Popen([sys.executable, "-m", "eombench.benchmarks.runner.cell"], stdin=subprocess.PIPE,
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    spec = {**spec, "parent": proc.parent, "memory_mb": memory_mb} if isinstance(proc, ForkedCell) else \
+        {**spec, "parent": os.getpid(), "memory_mb": memory_mb}      # the cell arms its own hard limit too
     with _LIVE_LOCK:
         _LIVE.add(proc)
     try:
@@ -75,6 +81,168 @@ def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float |
     finally:
         with _LIVE_LOCK:
             _LIVE.discard(proc)
+
+
+# ---------------------------------------------------------------------------
+# The fork server (cell.serve): a fresh process per cell without its imports
+# ---------------------------------------------------------------------------
+
+FORK_SERVER_VARIABLE = "EOMBENCH_FORK_SERVER"
+"""``0`` in the environment: start every cell as ``python -m eombench.benchmarks.runner.cell`` (its own
+interpreter and imports) instead of forking it from the fork server."""
+
+
+class ForkedCell:
+    """A cell forked by the fork server, watched as a ``Popen`` is: ``stdin``, ``stdout``, ``stderr``, ``pid``,
+    ``poll``, ``kill``, ``wait``, ``returncode`` (the server reaps it and says how it ended)."""
+
+    def __init__(self, server: ForkServer, pid: int, stdin, stdout, stderr):
+        self.server, self.pid, self.parent = server, pid, server.proc.pid
+        self.stdin, self.stdout, self.stderr = stdin, stdout, stderr
+        self._returncode: int | None = None
+
+    @property
+    def returncode(self) -> int | None:
+        if self._returncode is None:
+            self._returncode = self.server.returncode(self.pid)
+        return self._returncode
+
+    def poll(self) -> int | None:
+        return self.returncode
+
+    def kill(self) -> None:
+        if self.returncode is None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+    def wait(self) -> int:
+        if self._returncode is None:
+            self._returncode = self.server.wait(self.pid)
+        return self._returncode
+
+
+class ForkServer:
+    """One ``python -m eombench.benchmarks.runner.cell --fork-server`` of this process: it has imported what every
+    cell imports, and forks each cell on request (:func:`~eombench.benchmarks.runner.cell.serve`).  It dies with
+    this process; a server that died is replaced by the next request."""
+
+    def __init__(self, key):
+        self.key = key
+        ours, theirs = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+        self.proc = subprocess.Popen([sys.executable, "-m", "eombench.benchmarks.runner.cell", "--fork-server",
+                                      str(theirs.fileno())], pass_fds=[theirs.fileno()], stdin=subprocess.DEVNULL,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        theirs.close()
+        self.sock = ours
+        self.alive = True
+        self.changed = threading.Condition()
+        self.pids: dict[int, int | None] = {}             # request -> pid (None: refused)
+        self.ended: dict[int, int] = {}                   # pid -> exit code
+        self.live: set[int] = set()
+        self.requests = 0
+        self.lock = threading.Lock()
+        threading.Thread(target=self._listen, daemon=True).start()
+
+    def _listen(self) -> None:
+        while True:
+            try:
+                message = self.sock.recv(4096)
+            except OSError:
+                message = b""
+            with self.changed:
+                if not message:                           # the server died: so did its children
+                    self.alive = False
+                    for pid in self.live:
+                        self.ended.setdefault(pid, -signal.SIGKILL)
+                    self.changed.notify_all()
+                    return
+                reply = json.loads(message)
+                if "id" in reply:
+                    self.pids[reply["id"]] = reply["pid"]
+                else:
+                    self.ended[reply["pid"]] = reply["returncode"]
+                    self.live.discard(reply["pid"])
+                self.changed.notify_all()
+
+    def start(self) -> ForkedCell | None:
+        """A forked cell with pipes for its stdin, stdout and stderr, or ``None`` if the server cannot give one."""
+        pipes = [os.pipe() for _ in range(3)]
+        theirs = [pipes[0][0], pipes[1][1], pipes[2][1]]
+        ours = [pipes[0][1], pipes[1][0], pipes[2][0]]
+        with self.lock:
+            self.requests += 1
+            request = self.requests
+        try:
+            socket.send_fds(self.sock, [json.dumps({"id": request}).encode()], theirs)
+        except OSError:
+            for fd in theirs + ours:
+                os.close(fd)
+            return None
+        for fd in theirs:
+            os.close(fd)
+        with self.changed:
+            self.changed.wait_for(lambda: request in self.pids or not self.alive, timeout=STARTUP_TIMEOUT)
+            pid = self.pids.pop(request, None)
+            if pid is not None:
+                self.live.add(pid)
+        if pid is None:
+            for fd in ours:
+                os.close(fd)
+            return None
+        return ForkedCell(self, pid, os.fdopen(ours[0], "w"), os.fdopen(ours[1], "r"), os.fdopen(ours[2], "r"))
+
+    def returncode(self, pid: int) -> int | None:
+        """The exit code of the ended child ``pid`` (told once: it is forgotten here), else ``None``."""
+        with self.changed:
+            return self.ended.pop(pid, None)
+
+    def wait(self, pid: int) -> int:
+        with self.changed:
+            self.changed.wait_for(lambda: pid in self.ended)
+            return self.ended.pop(pid)
+
+    def close(self) -> None:
+        try:
+            self.sock.shutdown(socket.SHUT_RDWR)
+        except OSError:
+            pass
+
+
+_SERVERS: list = []
+_SERVERS_LOCK = threading.Lock()
+_SOURCES = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def _sources_stamp() -> tuple:
+    """The newest modification of eombench's sources: a server that imported older code is not used."""
+    newest = 0.0
+    for folder, _, files in os.walk(_SOURCES):
+        for name in files:
+            if name.endswith((".py", ".cpp")):
+                newest = max(newest, os.stat(os.path.join(folder, name)).st_mtime)
+    return (newest,)
+
+
+def _fork_server() -> ForkServer | None:
+    """This process's fork server for the current environment and sources (started on first use), or ``None``
+    where cells are not forked (``EOMBENCH_FORK_SERVER=0``, no ``fork``, or the server cannot start)."""
+    if os.environ.get(FORK_SERVER_VARIABLE, "1") == "0" or not hasattr(os, "fork") or not hasattr(socket, "send_fds"):
+        return None
+    key = (sys.executable, tuple(sorted(os.environ.items())), os.getcwd(), _sources_stamp())
+    with _SERVERS_LOCK:
+        server = _SERVERS[0] if _SERVERS else None
+        if server is None or server.key != key or not server.alive:
+            if server is not None:
+                server.close()
+            _SERVERS[:] = []
+            try:
+                server = ForkServer(key)
+            except OSError:
+                return None
+            _SERVERS.append(server)
+        return server
 
 
 def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, check_timeout: float,
@@ -199,4 +367,4 @@ def _read_lines(stream, on_line: Callable[[str], None]):
     return thread
 
 
-__all__ = ["ended_by_store_errors", "execute", "stop_cells"]
+__all__ = ["FORK_SERVER_VARIABLE", "ForkServer", "ForkedCell", "ended_by_store_errors", "execute", "stop_cells"]
