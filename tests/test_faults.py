@@ -13,6 +13,7 @@ import sys
 import threading
 import time
 
+import numpy as np
 import psutil
 import pytest
 from plugins import install_entry_points
@@ -155,10 +156,16 @@ def test_a_scale_group_stops_after_a_check_that_ran_past_its_limit(monkeypatch, 
     assert list(summary.stopped) == ["the check's limit (the harness's) before N = 7"] and list(summary.n_max) == [6]
 
 
-def test_the_prediction_is_the_power_law_through_the_last_three_sizes():
+def test_the_prediction_is_the_power_law_through_the_sizes_from_half_the_last_on():
     exact = [(n, 0.01 * n ** 3) for n in (1, 2, 3, 4, 5, 6)]
     seconds, k, sizes = predicted_formation(exact, 8)
-    assert sizes == [4, 5, 6] and abs(k - 3) < 1e-12 and abs(seconds - 0.01 * 8 ** 3) < 1e-12
+    assert sizes == [3, 4, 5, 6] and abs(k - 3) < 1e-12 and abs(seconds - 0.01 * 8 ** 3) < 1e-12
+    # close sizes with a few per cent of timing noise: three of them alone gave N^31 once (48, 49, 50); the sizes
+    # from half the last on give the growth
+    rng = np.random.default_rng(1)
+    noisy = [(n, 0.001 * n ** 3 * rng.uniform(0.97, 1.03)) for n in range(1, 51)]
+    seconds, k, sizes = predicted_formation(noisy, 51)
+    assert sizes == list(range(25, 51)) and abs(k - 3) < 0.2 and abs(seconds / (0.001 * 51 ** 3) - 1) < 0.1
     noisy = [(4, 0.64), (4, 9.0), (4, 0.64), (5, 1.0), (6, 1.44)]            # repetitions: the median of each size
     assert abs(predicted_formation(noisy, 8)[0] - 2.56) < 1e-9
     assert predicted_formation([(1, 5.0), (2, 0.1), (3, 0.2)], 9) is None     # N = 1 is not fitted: two sizes left
@@ -177,7 +184,7 @@ def test_a_scale_group_stops_before_the_size_predicted_over_its_limit(monkeypatc
     assert started == [4, 5, 6, 7]
     assert [by_n[n]["status"] for n in range(4, 10)] == ["ok"] * 4 + ["skipped"] * 2
     assert by_n[8]["error"] == (f"{PREDICTED} = 8 was predicted at 1.28 s, over the limit of 1.2 s (N^2.00 through "
-                                "N = 5, 6, 7: 0.98 s at N = 7)") == by_n[9]["error"]
+                                "N = 4, 5, 6, 7: 0.98 s at N = 7)") == by_n[9]["error"]
     summary = scale_summary(load_results(tmp_path))
     assert list(summary.stopped) == ["formation predicted over the limit at N = 8"] and list(summary.n_max) == [7]
     # below PREDICTION_FLOOR of the limit no prediction is trusted: the same growth under a 100 s limit runs all

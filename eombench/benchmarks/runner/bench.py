@@ -9,8 +9,8 @@ backend), ``target`` what is formed and timed (:mod:`eombench.benchmarks.results
 cells of a group run one after the other; once one is killed for time or
 memory, the rest of its group is recorded as ``skipped`` (a larger chain or
 another repetition would only be killed again).  In ``scale`` a group also stops
-before a cell that would be killed: when the power law through its last three
-sizes (:func:`predicted_formation`) puts the next size's formation over the time
+before a cell that would be killed: when the power law through its sizes from
+half the last one on (:func:`predicted_formation`) puts the next size's formation over the time
 limit, the rest is ``skipped`` with that prediction, and the limit is not spent
 on a cell whose end is known; and after a size whose check ran past its own limit
 (the harness's work, not the method's: said so in the rows and the summary).  Groups run side by side on
@@ -302,7 +302,7 @@ class Runner:
         predicted, k, sizes = guess
         return {"status": "predicted",
                 "error": f"{PREDICTED} = {n} was predicted at {predicted:.3g} s, over the limit of "
-                         f"{self.plan.timeout:g} s (N^{k:.2f} through N = {', '.join(map(str, sizes))}: "
+                         f"{self.plan.timeout:g} s (N^{k:.2f} through N = {_sizes_text(sizes)}: "
                          f"{seconds:.3g} s at N = {row['dof']})"}
 
     def _check_stopped(self, row: dict) -> dict | None:
@@ -343,11 +343,18 @@ class Runner:
 # ---------------------------------------------------------------------------
 
 PREDICTION_POINTS = 3
-"""Sizes of a ``scale`` group the prediction of the next one is fitted on (the last ones formed)."""
+"""Sizes of a ``scale`` group the prediction of the next one is fitted on, at least: those from half the last size
+on (sizes close together, as 48, 49, 50, leave the slope to the timing noise: N^31 was fitted there once), and
+never fewer than the last three."""
 
 PREDICTION_FLOOR = 0.1
 """The prediction stops a group only once its last formation took this share of the time limit at least:
 below it the small times are noise and no extrapolation is trusted."""
+
+
+def _sizes_text(sizes: list[int]) -> str:
+    """``5, 6, 7`` — or ``26..50 (25 sizes)`` for more than four."""
+    return ", ".join(map(str, sizes)) if len(sizes) <= 4 else f"{sizes[0]}..{sizes[-1]} ({len(sizes)} sizes)"
 
 
 def formation_point(row: dict | None) -> tuple[int, float] | None:
@@ -361,12 +368,15 @@ def formation_point(row: dict | None) -> tuple[int, float] | None:
 
 def predicted_formation(history: list[tuple[int, float]], n: int) -> tuple[float, float, list[int]] | None:
     """The formation time at size ``n`` extrapolated from ``history`` (``(N, seconds)`` of the group's formed cells):
-    the least-squares power law ``t = c N^k`` in log-log through its last :data:`PREDICTION_POINTS` sizes (each
-    size its median).  ``(seconds, k, sizes)``, or ``None`` with fewer sizes or ``N`` below 2."""
+    the least-squares power law ``t = c N^k`` in log-log through its sizes from half the last one on, and at least
+    its last :data:`PREDICTION_POINTS` (each size its median).  ``(seconds, k, sizes)``, or ``None`` with fewer
+    sizes or ``N`` below 2."""
     by_size: dict[int, list[float]] = {}
     for size, seconds in history:
         by_size.setdefault(size, []).append(seconds)
-    sizes = sorted(size for size in by_size if size >= 2)[-PREDICTION_POINTS:]
+    formed = sorted(size for size in by_size if size >= 2)
+    sizes = [size for size in formed if 2 * size >= formed[-1]] if formed else []
+    sizes = sizes if len(sizes) >= PREDICTION_POINTS else formed[-PREDICTION_POINTS:]
     if len(sizes) < PREDICTION_POINTS:
         return None
     x = [math.log(size) for size in sizes]
