@@ -1,7 +1,7 @@
-"""The fork server: every cell is still a process of its own, forked from a server that has imported what every cell
-imports and has formed nothing — so no cache of a symbolic engine is warm in a cell — and it is replaced when it
-dies, when the environment changes or when eombench's sources do; ``EOMBENCH_FORK_SERVER=0`` starts every cell as
-its own interpreter instead."""
+"""The fork server (opt-in, ``EOMBENCH_FORK_SERVER=1``): every cell is still a process of its own, forked from a
+server that has imported what every cell imports and has formed nothing — so no cache of a symbolic engine is warm
+in a cell — and it is replaced when it dies, when the environment changes or when eombench's sources do; by
+default every cell is its own interpreter."""
 
 from __future__ import annotations
 
@@ -25,6 +25,7 @@ def reports(tmp_path, monkeypatch):
     folder = tmp_path / "reports"
     folder.mkdir()
     monkeypatch.setenv("EOMBENCH_TEST_REPORTS", str(folder))
+    monkeypatch.setenv(supervisor.FORK_SERVER_VARIABLE, "1")
     return folder
 
 
@@ -55,8 +56,8 @@ def test_cells_are_forked_fresh_from_one_server_that_formed_nothing(reports, tmp
     assert [r["sympy_cache"] for r in seen] == [0, 0, 0] and all(r["sympy_cache_after"] > 0 for r in seen)
 
 
-def test_without_the_fork_server_each_cell_is_its_own_interpreter(reports, tmp_path, monkeypatch):
-    monkeypatch.setenv(supervisor.FORK_SERVER_VARIABLE, "0")
+def test_by_default_each_cell_is_its_own_interpreter(reports, tmp_path, monkeypatch):
+    monkeypatch.delenv(supervisor.FORK_SERVER_VARIABLE)
     rows, seen = _run(tmp_path, _cells(2))
     assert [r["status"] for r in rows] == ["ok"] * 2
     assert {r["ppid"] for r in seen} == {os.getpid()}                           # started by this process

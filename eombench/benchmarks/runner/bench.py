@@ -16,8 +16,8 @@ on a cell whose end is known; and after a size whose check ran past its own limi
 (the harness's work, not the method's: said so in the rows and the summary).  Groups run side by side on
 ``jobs`` workers: threads of this process (``--jobs``), or a dask.distributed
 cluster (``--dask ADDRESS``) through its ``concurrent.futures`` executor.
-Either way a worker only starts the cell's process (forked by its process's fork
-server, or ``python -m eombench.benchmarks.runner.cell``:
+Either way a worker only starts the cell's process
+(``python -m eombench.benchmarks.runner.cell``, or forked by a fork server:
 :mod:`~eombench.benchmarks.runner.supervisor`) and watches it: wall-clock limits
 (start-up, formation, check), the memory limit — the resident size polled
 with psutil, and a hard limit the cell arms in itself as its formation begins

@@ -2,9 +2,9 @@
 
 The parent (:mod:`eombench.benchmarks.runner.supervisor`, for either runner) writes the cell's spec as JSON
 to stdin and reads one line ``EOMBENCH-RESULT {...}`` from stdout.  The child is
-a process of its own — forked from the fork server (:func:`serve`), which has
-imported what every cell imports and formed nothing, or its own interpreter
-(``EOMBENCH_FORK_SERVER=0``) — so that nothing formed before (SymPy's cache, a
+a process of its own — its own interpreter, or (opt-in, ``EOMBENCH_FORK_SERVER=1``)
+forked from the fork server (:func:`serve`), which has imported what every cell
+imports and formed nothing — so that nothing formed before (SymPy's cache, a
 warm CasADi) makes a repetition meaningless.
 
 What a cell does, for ``(robot, method, backend, repetition, target)``, in two

@@ -1,6 +1,6 @@
-"""The supervisor: starts a cell's process — forked by this process's fork server (:class:`ForkServer`), or
-``python -m eombench.benchmarks.runner.cell`` — and watches it — its phases, their time limits, its memory — on any
-worker (threads or dask), and says how it ended."""
+"""The supervisor: starts a cell's process (``python -m eombench.benchmarks.runner.cell``, or forked by this
+process's fork server: :class:`ForkServer`, opt-in, :data:`FORK_SERVER_VARIABLE`) and watches it — its phases,
+their time limits, its memory — on any worker (threads or dask), and says how it ended."""
 
 from __future__ import annotations
 
@@ -88,8 +88,14 @@ def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float |
 # ---------------------------------------------------------------------------
 
 FORK_SERVER_VARIABLE = "EOMBENCH_FORK_SERVER"
-"""``0`` in the environment: start every cell as ``python -m eombench.benchmarks.runner.cell`` (its own
-interpreter and imports) instead of forking it from the fork server."""
+"""``1`` in the environment: fork every cell from the fork server instead of starting it as
+``python -m eombench.benchmarks.runner.cell`` (its own interpreter and imports, the default).
+
+Off by default because a forked cell does not time its formation as a fresh interpreter does: it writes to
+pages it shares with the server, and each first write is a copy-on-write fault inside the timed formation.
+Measured on puma560 and planar_2r (τ, 5 repetitions each, a quiet machine): a few milliseconds more per
+formation — ×1.5 to ×2.8 on the millisecond formations of SymEngine, ×1.0 to ×1.4 on the others.  It saves
+~0.5 s of start-up a cell (0.6 → 0.1 s): for runs whose times are not the point."""
 
 
 class ForkedCell:
@@ -227,8 +233,8 @@ def _sources_stamp() -> tuple:
 
 def _fork_server() -> ForkServer | None:
     """This process's fork server for the current environment and sources (started on first use), or ``None``
-    where cells are not forked (``EOMBENCH_FORK_SERVER=0``, no ``fork``, or the server cannot start)."""
-    if os.environ.get(FORK_SERVER_VARIABLE, "1") == "0" or not hasattr(os, "fork") or not hasattr(socket, "send_fds"):
+    where cells are not forked (the default: :data:`FORK_SERVER_VARIABLE`; no ``fork``; the server cannot start)."""
+    if os.environ.get(FORK_SERVER_VARIABLE, "0") != "1" or not hasattr(os, "fork") or not hasattr(socket, "send_fds"):
         return None
     key = (sys.executable, tuple(sorted(os.environ.items())), os.getcwd(), _sources_stamp())
     with _SERVERS_LOCK:
