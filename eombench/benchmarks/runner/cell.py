@@ -46,9 +46,12 @@ bench cell does not load code generation (and an evaluate cell not the peers).
 
 from __future__ import annotations
 
+import gc
 import importlib
 import json
 import os
+import select
+import socket
 import sys
 import traceback
 from datetime import UTC, datetime
@@ -122,10 +125,6 @@ def serve(control: int) -> int:
     starts a new server when eombench's sources or the environment change); the server answers each request with
     the child's pid, and each child's end with its exit code (negative: the signal), as ``Popen.returncode`` says it.
     """
-    import gc
-    import select
-    import socket
-
     set_parent_death_signal()
     for module in dict.fromkeys(m for m, _ in JOBS.values()):
         importlib.import_module(module)
