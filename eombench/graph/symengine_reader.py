@@ -413,8 +413,6 @@ def _parse_symengine(data: bytes, fmt: dict, builder: GraphBuilder) -> list[int]
         raise _Unparsed(str(exc)) from None
 
 
-
-
 if __name__ == "__main__":          # `make setup`: build the compiled reader once
     import sys
 

@@ -300,7 +300,7 @@ class Runner:
         if guess is None or seconds < PREDICTION_FLOOR * self.plan.timeout or guess[0] <= self.plan.timeout:
             return None
         predicted, k, sizes = guess
-        return {"status": "predicted",
+        return {"status": "stopped",
                 "error": f"{PREDICTED} = {n} was predicted at {predicted:.3g} s, over the limit of "
                          f"{self.plan.timeout:g} s (N^{k:.2f} through N = {_sizes_text(sizes)}: "
                          f"{seconds:.3g} s at N = {row['dof']})"}
@@ -314,17 +314,17 @@ class Runner:
         formed = f": N = {row['dof']} formed in {point[1]:.3g} s" if point else ""
         limit = (f"its time limit of {self.plan.check_timeout:g} s" if row["check_status"] == "timeout"
                  else f"the memory limit of {self.plan.memory_mb:g} MB")
-        return {"status": "predicted",
+        return {"status": "stopped",
                 "error": f"{CHECK_STOPPED} = {row['dof']} ran past {limit} (the harness's limit, not the "
                          f"formation's{formed})"}
 
     def _skip(self, cell: Cell, cause: dict) -> dict:
-        """The row of a cell not run: ``skipped`` after a cell of its group was killed or predicted over the limit
-        (:meth:`_prediction`), or the same refusal (``not applicable``, ``unavailable``) as the cell that was
-        refused."""
+        """The row of a cell not run: ``skipped`` after a cell of its group was killed, or with the cause of a
+        ``stopped`` series (:meth:`_prediction`, :meth:`_check_stopped`), or the same refusal (``not applicable``,
+        ``unavailable``) as the cell that was refused."""
         if cause["status"] in REFUSED:
             result = {"status": cause["status"], "error": cause.get("error") or ""}
-        elif cause["status"] == "predicted":
+        elif cause["status"] == "stopped":
             result = {"status": "skipped", "error": cause["error"]}
         else:
             result = {"status": "skipped",

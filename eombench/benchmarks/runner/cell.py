@@ -147,10 +147,11 @@ def serve(control: int) -> int:
         message, fds, _, _ = socket.recv_fds(sock, 4096, 3)
         if not message:              # the supervisor is gone: its children die with this process
             return 0
+        request = json.loads(message)["id"]
         if len(fds) != 3:
             for fd in fds:
                 os.close(fd)
-            sock.send(json.dumps({"id": json.loads(message)["id"], "pid": None}).encode())
+            sock.send(json.dumps({"id": request, "pid": None}).encode())
             continue
         pid = os.fork()
         if pid == 0:
@@ -170,7 +171,7 @@ def serve(control: int) -> int:
         for fd in fds:
             os.close(fd)
         children.add(pid)
-        sock.send(json.dumps({"id": json.loads(message)["id"], "pid": pid}).encode())
+        sock.send(json.dumps({"id": request, "pid": pid}).encode())
 
 
 if __name__ == "__main__":

@@ -72,8 +72,8 @@ def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float |
     if proc is None:
         proc = subprocess.Popen([sys.executable, "-m", "eombench.benchmarks.runner.cell"], stdin=subprocess.PIPE,
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    spec = {**spec, "parent": proc.parent, "memory_mb": memory_mb} if isinstance(proc, ForkedCell) else \
-        {**spec, "parent": os.getpid(), "memory_mb": memory_mb}      # the cell arms its own hard limit too
+    parent = proc.parent if isinstance(proc, ForkedCell) else os.getpid()
+    spec = {**spec, "parent": parent, "memory_mb": memory_mb}        # the cell arms its own hard limit too
     with _LIVE_LOCK:
         _LIVE.add(proc)
     try:
@@ -148,7 +148,6 @@ class ForkServer:
         self.ended: dict[int, int] = {}                   # pid -> exit code
         self.live: set[int] = set()
         self.requests = 0
-        self.lock = threading.Lock()
         threading.Thread(target=self._listen, daemon=True).start()
 
     def _listen(self) -> None:
@@ -177,7 +176,7 @@ class ForkServer:
         pipes = [os.pipe() for _ in range(3)]
         theirs = [pipes[0][0], pipes[1][1], pipes[2][1]]
         ours = [pipes[0][1], pipes[1][0], pipes[2][0]]
-        with self.lock:
+        with self.changed:
             self.requests += 1
             request = self.requests
         try:
