@@ -7,7 +7,12 @@ A *spec* is one of
   (:func:`~eombench.robots.chains.random_chain`, seed 0 by default);
 * a path to a ``.urdf`` file, an MJCF ``.xml`` file (:func:`~eombench.robots.mjcf.load_mjcf`),
   or a ``.yaml``, ``.yml`` or ``.toml`` Denavit–Hartenberg table
-  (:func:`~eombench.robots.dh.load_dh_file`).
+  (:func:`~eombench.robots.dh.load_dh_file`);
+* any of these followed by ``+floating`` (:data:`FLOATING_SUFFIX`): the same robot with its base set free
+  (:func:`~eombench.robots.floating.make_floating`: a free joint to the world, six coordinates first),
+  e.g. ``iiwa+floating``, ``chain:5+floating``, ``go2.urdf+floating``.  A file whose robot already
+  floats (a URDF ``floating`` joint from ``world``, an MJCF ``<freejoint/>``, a table's ``base: floating``)
+  needs no suffix.
 
 Robots are immutable, so each is built once per process and then shared.
 """
@@ -25,6 +30,7 @@ import pybullet_data
 
 from eombench.robots.chains import MAX_CHAIN_DOF, random_chain
 from eombench.robots.dh import load_dh_file
+from eombench.robots.floating import make_floating
 from eombench.robots.mjcf import load_mjcf
 from eombench.robots.model import ModelError, Robot, validate
 from eombench.robots.urdf import load_urdf
@@ -32,6 +38,7 @@ from eombench.robots.urdf import load_urdf
 DATA = Path(__file__).resolve().parent / "data"
 ROBOT_FILE_SUFFIXES = (".urdf", ".xml", ".yaml", ".yml", ".toml")
 CHAIN_PREFIX = "chain:"
+FLOATING_SUFFIX = "+floating"
 
 
 # ---------------------------------------------------------------------------
@@ -232,6 +239,8 @@ def get_robot(spec: str) -> Robot:
     if not isinstance(spec, str) or not spec.strip():
         raise ModelError(_unknown_message(spec))
     spec = spec.strip()
+    if spec.endswith(FLOATING_SUFFIX) and spec not in _BY_NAME:
+        return _floating_robot(get_robot(spec[:-len(FLOATING_SUFFIX)]), spec)
     if spec in _BY_NAME:
         return _catalogue_robot(spec)
     if spec.startswith(CHAIN_PREFIX):
@@ -255,7 +264,8 @@ def get_robot(spec: str) -> Robot:
 
 def _unknown_message(spec) -> str:
     return (f"unknown robot {spec!r}; known: {', '.join(robot_names())}, chain:N, chain:N:SEED; "
-            "or give a path to a .urdf, .yaml or .toml file, or to an MJCF .xml file")
+            "or give a path to a .urdf, .yaml or .toml file, or to an MJCF .xml file; any of them followed by "
+            f"'{FLOATING_SUFFIX}' sets its base free")
 
 
 def _parse_chain(spec: str) -> tuple[int, int]:
@@ -273,6 +283,14 @@ def _parse_chain(spec: str) -> tuple[int, int]:
     if seed < 0:
         raise ModelError(f"SEED = {seed} is negative; {usage}", source=spec)
     return dof, seed
+
+
+@functools.lru_cache(maxsize=32)
+def _floating_robot(robot: Robot, spec: str) -> Robot:
+    if robot.floating:
+        raise ModelError(f"the robot floats already (free joint '{robot.base.name}'); drop '{FLOATING_SUFFIX}'",
+                         source=spec)
+    return validate(replace(make_floating(robot), name=f"{robot.name}{FLOATING_SUFFIX}"))
 
 
 @functools.cache

@@ -103,6 +103,7 @@ import yaml
 
 from eombench.robots.assembly import prepare
 from eombench.robots.constraints import JointCoupling, LoopClosure, Weld
+from eombench.robots.floating import make_floating
 from eombench.robots.model import (
     IDENTITY3,
     PRISMATIC,
@@ -128,7 +129,12 @@ from eombench.robots.types import Mat3, Scalar, Vec3
 CONVENTIONS = ("standard", "modified")
 REQUIRED_COLUMNS = ("type", "a", "alpha", "d", "theta", "mass", "com", "inertia")
 OPTIONAL_COLUMNS = ("name", "lower", "upper", "parent", "origin")
-FILE_KEYS = ("name", "convention", "gravity", "parameters", "joints", "constraints", "reference", "notes")
+FILE_KEYS = ("name", "convention", "gravity", "parameters", "base", "trunk", "joints", "constraints", "reference",
+             "notes")
+BASE_KINDS = ("fixed", "floating")
+"""``base: fixed`` (the default) or ``base: floating`` (a free joint to the world; the base is then a body with
+the mass properties of ``trunk``: ``{mass, com, inertia}`` in the base frame)."""
+TRUNK_KEYS = ("name", "mass", "com", "inertia")
 BASE = "base"
 """The name of the fixed base in ``parent``, ``body1`` and ``body2``."""
 ORIGIN_KEYS = ("xyz", "rpy")
@@ -411,7 +417,8 @@ def _symbol_table(parameters: Mapping | None, reader_source: str) -> tuple[dict[
 
 def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", name: str,
             gravity: Sequence[Any] = STANDARD_GRAVITY, parameters: Mapping | None = None,
-            constraints: Sequence[Mapping[str, Any]] | None = None, source: str = "") -> Robot:
+            constraints: Sequence[Mapping[str, Any]] | None = None, source: str = "", base: str = "fixed",
+            trunk: Mapping[str, Any] | None = None) -> Robot:
     """Build a robot (a serial chain, a tree, or a closed chain) from a Denavit–Hartenberg table.
 
     Parameters
@@ -438,6 +445,11 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
         Loop closures, welds and joint couplings (see the module docstring).
     source : str
         Where the table comes from (file or citation); used in error messages.
+    base : {'fixed', 'floating'}
+        ``floating``: the base is a body set free by a free joint to the world
+        (:func:`~eombench.robots.floating.make_floating`: six coordinates ``x, y, z, yaw, pitch, roll`` first),
+        with the mass properties ``trunk`` (``mass``, ``com``, ``inertia`` in the base frame, optional ``name``);
+        ``base`` in ``parent`` and in constraints is then that body.
 
     Returns
     -------
@@ -513,13 +525,37 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
                                          _tidy(row.mass), _tidy_vec(row.com), _tidy_mat(row.inertia))
                                    for row in table)) if serial else None
     cuts = _constraints(constraints, reader, index_of, dh_frames)
+    if base not in BASE_KINDS:
+        raise reader.error(f"base {base!r} is not one of {', '.join(BASE_KINDS)}", "base")
+    if base == "floating":
+        links[0] = _trunk(trunk, reader)
+    elif trunk is not None:
+        raise reader.error("is given for a fixed base, whose mass properties do not enter the equations; write "
+                           "base: floating, or remove it", "trunk")
     robot = Robot(name, tuple(links), tuple(joints), gravity=_tidy_vec(gravity_vector), parameters=defaults,
                   source=source, dh=dh, constraints=cuts)
+    if base == "floating":
+        robot = make_floating(robot)
     robot = validate(robot)
     if not cuts:
         return robot
 
     return prepare(robot)
+
+
+def _trunk(trunk: Any, reader: _Reader) -> Link:
+    """The floating base's body from the table's ``trunk: {name, mass, com, inertia}`` (base frame)."""
+    if not isinstance(trunk, Mapping) or any(key not in trunk for key in ("mass", "com", "inertia")):
+        raise reader.error(f"a floating base needs its mass properties: trunk: {{mass, com, inertia}} (the "
+                           f"base frame), not {trunk!r}", "trunk")
+    unknown = [str(k) for k in trunk if k not in TRUNK_KEYS]
+    if unknown:
+        raise reader.error(f"unknown key(s) {', '.join(map(repr, unknown))}; keys are {', '.join(TRUNK_KEYS)}",
+                           "trunk")
+    name = trunk.get("name", BASE)
+    return Link(str(name), _tidy(reader.scalar(trunk["mass"], "mass", "trunk")),
+                _tidy_vec(reader.vector(trunk["com"], "com", "trunk")),
+                _tidy_mat(reader.inertia(trunk["inertia"], "inertia", "trunk")))
 
 
 def _compose(first: tuple[Mat3, Vec3], second: tuple[Mat3, Vec3]) -> tuple[Mat3, Vec3]:
@@ -620,7 +656,8 @@ def load_dh_file(path: str | Path, *, name: str | None = None) -> Robot:
 
     Top-level keys: ``name``, ``convention`` (``standard`` or ``modified``),
     optional ``gravity`` (3 values), optional ``parameters`` (name: default),
-    ``joints`` (the rows of :func:`from_dh`), optional ``constraints`` (loops,
+    optional ``base`` (``fixed`` or ``floating``) and ``trunk`` (the floating base's ``mass``, ``com``,
+    ``inertia``), ``joints`` (the rows of :func:`from_dh`), optional ``constraints`` (loops,
     welds, couplings; see the module docstring), and free-text ``reference``
     and ``notes``.  ``name`` overrides the file's name.
 
@@ -659,7 +696,8 @@ def load_dh_file(path: str | Path, *, name: str | None = None) -> Robot:
         raise ModelError(f"name {robot_name!r} is not a string", source=source, element="name")
     return from_dh(data["joints"], convention=data["convention"], name=robot_name,
                    gravity=data.get("gravity", STANDARD_GRAVITY), parameters=data.get("parameters"),
-                   constraints=data.get("constraints"), source=source)
+                   constraints=data.get("constraints"), source=source, base=data.get("base", "fixed"),
+                   trunk=data.get("trunk"))
 
 
 def _parse_yaml(text: str, source: str) -> Any:

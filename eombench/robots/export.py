@@ -114,23 +114,43 @@ def _limits(joint) -> tuple[float, float]:
     return (-math.pi, math.pi) if joint.type == REVOLUTE else (-10.0, 10.0)
 
 
-def to_urdf(robot: Robot) -> str:
+def free_joint_links(robot: Robot) -> range:
+    """The links an exporter leaves out of a floating robot: the massless links between its free joint's six
+    joints (and, with ``world``, the world itself); the free joint is written as the format's own."""
+    return range(1, robot.base.trunk) if robot.floating else range(0)
+
+
+def to_urdf(robot: Robot, *, world: bool = True) -> str:
     """URDF text of ``robot`` without meshes (revolute joints stay ``revolute``,
     never ``continuous``, since Pinocchio gives continuous joints two coordinates).
 
     The kinematic tree only: the constraints (couplings, loop closures, welds) are
-    not written, not even a coupling as ``<mimic>`` (see the module docstring)."""
+    not written, not even a coupling as ``<mimic>`` (see the module docstring).
+
+    A floating robot's free joint is URDF's own: a ``floating`` joint from the massless link ``world`` to the
+    trunk (Pinocchio reads it as its ``JointModelFreeFlyer``; ``load_urdf`` reads it back as the free joint).
+    ``world=False`` writes the trunk as the root link instead, for the engines that set a root free
+    themselves and read a ``floating`` joint as fixed (PyBullet) or refuse it (Drake's strict parser)."""
     _require_numeric(robot)
     root = ET.Element("robot", name=robot.name.replace(":", "_"))
-    for link in robot.links:
+    skipped = set(free_joint_links(robot)) | ({0} if robot.floating and not world else set())
+    for k, link in enumerate(robot.links):
+        if k in skipped:
+            continue
         el = ET.SubElement(root, "link", name=link.name)
+        if robot.floating and k == 0:
+            continue                      # the world: no <inertial>
         inertial = ET.SubElement(el, "inertial")
         ET.SubElement(inertial, "origin", xyz=_vec(link.com), rpy="0 0 0")
         ET.SubElement(inertial, "mass", value=_f(link.mass))
         J = link.inertia
         ET.SubElement(inertial, "inertia", ixx=_f(J[0][0]), ixy=_f(J[0][1]), ixz=_f(J[0][2]), iyy=_f(J[1][1]),
                       iyz=_f(J[1][2]), izz=_f(J[2][2]))
-    for joint in robot.joints:
+    if robot.floating and world:
+        el = ET.SubElement(root, "joint", name=robot.base.name, type="floating")
+        ET.SubElement(el, "parent", link=robot.links[0].name)
+        ET.SubElement(el, "child", link=robot.links[robot.base.trunk].name)
+    for joint in robot.joints[robot.base.coordinates if robot.floating else 0:]:
         el = ET.SubElement(root, "joint", name=joint.name, type=joint.type)
         ET.SubElement(el, "parent", link=robot.links[joint.parent].name)
         ET.SubElement(el, "child", link=robot.links[joint.child].name)
@@ -173,18 +193,24 @@ def to_mjcf(robot: Robot, *, solref=None, solimp=None) -> str:
     ET.SubElement(mj, "option", gravity=_vec(robot.gravity), integrator="RK4")
     world = ET.SubElement(mj, "worldbody")
     bodies = {0: world}
-    for joint in robot.joints:
+    for k, joint in enumerate(robot.joints):
+        if joint.child in free_joint_links(robot):
+            continue
         link = robot.links[joint.child]
         w, x, y, z = quaternion_from_rotation(joint.origin_rotation)
-        body = ET.SubElement(bodies[joint.parent], "body", name=link.name, pos=_vec(joint.origin_xyz),
+        free = robot.floating and joint.child == robot.base.trunk
+        body = ET.SubElement(bodies[0 if free else joint.parent], "body", name=link.name, pos=_vec(joint.origin_xyz),
                              quat=_vec((w, x, y, z)))
         J = link.inertia
         ET.SubElement(body, "inertial", pos=_vec(link.com), mass=_f(link.mass),
                       fullinertia=_vec((J[0][0], J[1][1], J[2][2], J[0][1], J[0][2], J[1][2])))
-        kind = "hinge" if joint.type == REVOLUTE else "slide"
-        assert joint.type in (REVOLUTE, PRISMATIC)
-        ET.SubElement(body, "joint", name=joint.name, type=kind, axis=_vec(joint.axis), pos="0 0 0",
-                      damping="0", armature="0", frictionloss="0", limited="false")
+        if free:                          # MuJoCo's free joint: position and quaternion of the trunk's frame
+            ET.SubElement(body, "freejoint", name=robot.base.name)
+        else:
+            kind = "hinge" if joint.type == REVOLUTE else "slide"
+            assert joint.type in (REVOLUTE, PRISMATIC)
+            ET.SubElement(body, "joint", name=joint.name, type=kind, axis=_vec(joint.axis), pos="0 0 0",
+                          damping="0", armature="0", frictionloss="0", limited="false")
         bodies[joint.child] = body
     if robot.constraints:
         _write_equalities(robot, mj, bodies, solref, solimp)
@@ -215,15 +241,22 @@ def to_mjspec(robot: Robot, *, solref=None, solimp=None):
     bodies = {0: spec.worldbody}
     kinds = {REVOLUTE: mujoco.mjtJoint.mjJNT_HINGE, PRISMATIC: mujoco.mjtJoint.mjJNT_SLIDE}
     for joint in robot.joints:
+        if joint.child in free_joint_links(robot):
+            continue
         link = robot.links[joint.child]
+        free = robot.floating and joint.child == robot.base.trunk
         J = [[float(x) for x in row] for row in link.inertia]
-        body = bodies[joint.parent].add_body(
+        body = bodies[0 if free else joint.parent].add_body(
             name=link.name, pos=[float(x) for x in joint.origin_xyz],
             quat=list(quaternion_from_rotation(joint.origin_rotation)), explicitinertial=True,
             mass=float(link.mass), ipos=[float(x) for x in link.com],
             fullinertia=[J[0][0], J[1][1], J[2][2], J[0][1], J[0][2], J[1][2]])
-        body.add_joint(name=joint.name, type=kinds[joint.type], axis=[float(x) for x in joint.axis], pos=[0, 0, 0],
-                       damping=0, armature=0, frictionloss=0, limited=mujoco.mjtLimited.mjLIMITED_FALSE)
+        if free:
+            body.add_freejoint(name=robot.base.name)
+        else:
+            body.add_joint(name=joint.name, type=kinds[joint.type], axis=[float(x) for x in joint.axis],
+                           pos=[0, 0, 0], damping=0, armature=0, frictionloss=0,
+                           limited=mujoco.mjtLimited.mjLIMITED_FALSE)
         bodies[joint.child] = body
 
     solver = {}

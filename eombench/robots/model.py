@@ -259,13 +259,47 @@ class DHTable:
                     inertia=tuple(vec(row) for row in r.inertia)) for r in self.rows))
 
 
+FREE_JOINT_PARTS: tuple[tuple[str, str, Vec3], ...] = (
+    ("x", PRISMATIC, (1, 0, 0)), ("y", PRISMATIC, (0, 1, 0)), ("z", PRISMATIC, (0, 0, 1)),
+    ("yaw", REVOLUTE, (0, 0, 1)), ("pitch", REVOLUTE, (0, 1, 0)), ("roll", REVOLUTE, (1, 0, 0)),
+)
+"""The six one-coordinate joints of a free joint, base to trunk: the trunk's position ``x, y, z`` in the world
+(slides along the world axes), then its yaw, pitch and roll, ``R = Rz(ψ) Ry(θ) Rx(φ)`` (Z–Y–X Euler angles, each
+about the axis of the frame the previous ones turned).  :mod:`eombench.robots.floating` builds them."""
+
+
+@dataclass(frozen=True)
+class FloatingBase:
+    """A free joint between the world and the trunk: the six joints ``joints[0:6]`` of the robot
+    (:data:`FREE_JOINT_PARTS`), with massless links between them, and the trunk ``links[6]``.
+
+    ``name`` is the free joint's own name (the file's ``floating`` joint or ``<freejoint>``), which the
+    exporters write and the engines' free joints carry; its six coordinates are ``<name>_x`` … ``<name>_roll``.
+    The pitch ``θ = ±π/2`` is the parametrisation's singularity (yaw and roll turn about one axis there):
+    form (10.9) holds everywhere else, and states are drawn with ``|θ| ≤`` :data:`~eombench.robots.floating.PITCH_LIMIT`.
+    """
+
+    name: str
+
+    @property
+    def coordinates(self) -> int:
+        return len(FREE_JOINT_PARTS)
+
+    @property
+    def trunk(self) -> int:
+        """The link index of the trunk (the body the free joint moves)."""
+        return len(FREE_JOINT_PARTS)
+
+
 @dataclass(frozen=True)
 class Robot:
-    """A kinematic tree on a fixed base, with one coordinate per moving joint.
+    """A kinematic tree on a fixed or floating base, with one coordinate per moving joint.
 
-    Invariants (checked by :func:`validate`): ``links[0]`` is the base;
+    Invariants (checked by :func:`validate`): ``links[0]`` is the base (the world, for a floating robot);
     ``joints[k].child == k + 1`` and ``joints[k].parent <= k`` (topological
-    order); every moving link has positive mass and a physically valid inertia.
+    order); every moving link has positive mass and a physically valid inertia, except massless links
+    (exactly zero mass and inertia) that carry a moving joint: the links between the joints of one body
+    (a free joint's six, an MJCF body's several).
     ``dh`` is the Denavit–Hartenberg table of a robot read from one (else ``None``);
     it is not part of the model's identity (links and joints are).
     """
@@ -283,6 +317,14 @@ class Robot:
     assembly: tuple | None = field(default=None, compare=False)
     """A configuration on the constraint manifold (found by :func:`~eombench.robots.assembly.prepare`),
     or a hint for the search; ``None`` for an open tree."""
+    base: FloatingBase | None = None
+    """``None``: the base ``links[0]`` is fixed to the world.  A :class:`FloatingBase`: ``links[0]`` is the
+    world, and the free joint's six coordinates come first (:mod:`eombench.robots.floating`)."""
+
+    @property
+    def floating(self) -> bool:
+        """Whether the robot's base floats (a free joint to the world, six coordinates)."""
+        return self.base is not None
 
     # -- sizes and structure -------------------------------------------------
     @property
@@ -429,6 +471,7 @@ class Robot:
             "source": self.source,
             "constraints": [{"name": c.name, "kind": c.kind, "rows": len(c.rows)} for c in self.constraints],
             "mobility": self.mobility,
+            "base": "floating" if self.floating else "fixed",
         }
 
 
@@ -579,6 +622,8 @@ def validate(robot: Robot) -> Robot:
     if not robot.joints:
         raise ModelError("the robot has no moving joint; give a model with at least one revolute or prismatic "
                          "joint", source=src)
+    free = _check_free_joint(robot, src) if robot.floating else 0
+    carriers = {j.parent for j in robot.joints}
     for k, j in enumerate(robot.joints):
         el = f"joint '{j.name}'"
         if j.type not in (REVOLUTE, PRISMATIC):
@@ -590,10 +635,38 @@ def validate(robot: Robot) -> Robot:
         axis = [_num(a) for a in j.axis]
         if all(a is not None for a in axis) and abs(math.fsum(a * a for a in axis) - 1.0) > 1e-9:
             raise ModelError(f"axis {tuple(axis)} is not a unit vector", source=src, element=el)
-        check_inertial(robot.links[j.child], source=src)
+        if k + 1 >= free and not _joint_frame_link(robot, j.child, carriers):
+            check_inertial(robot.links[j.child], source=src)
     if robot.constraints:
         check_structure(robot)
     return robot
+
+
+def _joint_frame_link(robot: Robot, link: int, carriers: set[int]) -> bool:
+    """A massless link between two joints of one body (an MJCF body with several joints, composed as nested
+    links): exactly zero mass and inertia, and a moving joint below it, whose coordinate moves the mass."""
+    body = robot.links[link]
+    return link in carriers and body.mass == 0 and all(x == 0 for row in body.inertia for x in row)
+
+
+def _check_free_joint(robot: Robot, source: str) -> int:
+    """A floating robot's first six joints are its free joint (:data:`FREE_JOINT_PARTS`); returns 6."""
+    parts = len(FREE_JOINT_PARTS)
+    element = f"free joint '{robot.base.name}'"
+    if robot.dof < parts:
+        raise ModelError(f"a floating base needs its {parts} free-joint coordinates, the robot has {robot.dof}",
+                         source=source, element=element)
+    for k, (part, kind, axis) in enumerate(FREE_JOINT_PARTS):
+        j = robot.joints[k]
+        if (j.type, tuple(j.axis), j.parent, j.origin_rotation, tuple(j.origin_xyz)) != (kind, axis, k, IDENTITY3,
+                                                                                         ZERO3):
+            raise ModelError(f"joint {k + 1} ('{j.name}') is not the free joint's {part} coordinate (a {kind} joint "
+                             f"along {axis} from link {k}, no placement); build floating robots with "
+                             "eombench.robots.floating.make_floating", source=source, element=element)
+        if k and (robot.links[k].mass != 0 or any(x != 0 for row in robot.links[k].inertia for x in row)):
+            raise ModelError(f"link '{robot.links[k].name}' between the free joint's coordinates must be massless",
+                             source=source, element=element)
+    return parts
 
 
 def normalized_axis(axis: Sequence[Scalar], *, source: str | None = None, element: str | None = None) -> Vec3:

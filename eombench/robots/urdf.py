@@ -48,6 +48,7 @@ import numpy as np
 
 from eombench.robots.assembly import prepare
 from eombench.robots.constraints import JointCoupling
+from eombench.robots.floating import make_floating
 from eombench.robots.model import (
     FIXED,
     PRISMATIC,
@@ -70,6 +71,9 @@ __all__ = ["load_urdf"]
 _MOVING_TYPES = {"revolute": REVOLUTE, "continuous": REVOLUTE, "prismatic": PRISMATIC}
 #: URDF joint types that exist but have more than one coordinate.
 _MULTI_DOF_TYPES = ("floating", "planar")
+_FLOATING = "floating"
+"""A ``floating`` joint from the root link (``world``, massless) to the trunk is the robot's free joint
+(:func:`~eombench.robots.floating.make_floating`); anywhere else it is refused."""
 _URDF_JOINT_TYPES = (*_MOVING_TYPES, FIXED, *_MULTI_DOF_TYPES)
 
 _XACRO_NAMESPACES = ("{http://www.ros.org/wiki/xacro}", "{http://ros.org/wiki/xacro}")
@@ -148,6 +152,11 @@ def load_urdf(source: str | os.PathLike, *, name: str | None = None, fixed: Iter
         raise reader.error("fixed=", f"no joint named {', '.join(map(repr, unknown))} to treat as fixed; the "
                                      f"joints are {', '.join(repr(spec.joint.name) for spec in specs) or 'none'}")
     root_link = reader.root_link([link.name for link in links], specs)
+    free = reader.free_joint(root_link, links, specs)
+    if free is not None:        # the world and its floating joint go; the trunk is the root of the rest
+        links = [link for link in links if link.name != root_link]
+        specs = [spec for spec in specs if spec is not free]
+        world, root_link = root_link, free.child
 
     # links[0] must be the root; the rest keep file order, and so do the joints,
     # so that merge_fixed_joints' depth-first walk visits children in file order.
@@ -166,6 +175,9 @@ def load_urdf(source: str | os.PathLike, *, name: str | None = None, fixed: Iter
 
     robot = Robot(robot_name, merged_links, merged_joints, gravity=tuple(gravity), source=where)
     couplings = reader.couplings(specs, merged_joints)
+    if free is not None:
+        robot = make_floating(replace(robot, constraints=couplings), free.joint.name, world=world)
+        couplings = robot.constraints
     if not couplings:
         return validate(robot)
 
@@ -352,17 +364,18 @@ class _URDFReader:
         if urdf_type not in _URDF_JOINT_TYPES:
             raise self.error(element, f"unknown joint type '{urdf_type}'; URDF joint types are "
                                       f"{', '.join(_URDF_JOINT_TYPES)}")
-        if not locked:
-            if urdf_type in _MULTI_DOF_TYPES:
-                raise self.error(element, f"is a {urdf_type} joint; eombench models fixed-base chains and trees "
-                                          "with one coordinate per joint: remove it (a floating base link "
-                                          "becomes the fixed root) or pass it in fixed= to lock it")
+        if not locked and urdf_type == "planar":
+            raise self.error(element, "is a planar joint; eombench reads one-coordinate joints and a floating "
+                                      "base: write it as two prismatic and one revolute joint with massless links "
+                                      "between them, or pass it in fixed= to lock it")
 
         parent, child = (self._link_reference(node, tag, element, link_names) for tag in ("parent", "child"))
         xyz, rpy = self.origin(self._single(node, "origin", element), element)
         joint = Joint(joint_name, FIXED, -1, -1, origin_rotation=rotation_rpy(*rpy), origin_xyz=xyz)
         if locked or urdf_type == FIXED:
             return _JointSpec(joint, parent, child)
+        if urdf_type == _FLOATING:
+            return _JointSpec(replace(joint, type=_FLOATING), parent, child)
 
         axis_node = self._single(node, "axis", element)
         axis = (1.0, 0.0, 0.0) if axis_node is None else self.numbers(axis_node, "xyz", 3, element, (1.0, 0.0, 0.0))
@@ -420,6 +433,22 @@ class _URDFReader:
         return link_name
 
     # -- topology ----------------------------------------------------------
+    def free_joint(self, root_link: str, links: list[Link], specs: list[_JointSpec]) -> _JointSpec | None:
+        """The ``floating`` joint that sets the robot free, if there is one: from the massless root link (the
+        world) to the trunk, and the root's only joint.  Any other ``floating`` joint is refused."""
+        floating = [spec for spec in specs if spec.joint.type == _FLOATING]
+        if not floating:
+            return None
+        spec = floating[0]
+        element = f"joint '{spec.joint.name}'"
+        root_mass = next(link.mass for link in links if link.name == root_link)
+        from_root = [other for other in specs if other.parent == root_link]
+        if len(floating) > 1 or spec.parent != root_link or root_mass != 0 or len(from_root) != 1:
+            raise self.error(element, "is a floating joint that does not set the robot's base free; eombench "
+                                      "reads one floating joint, from a massless root link (the world) that has "
+                                      "no other joint: remove it, or pass it in fixed= to lock it")
+        return spec
+
     def root_link(self, link_names: list[str], specs: list[_JointSpec]) -> str:
         """The one link that is no joint's child, once the joints are known to form a tree on it."""
         parent_joint: dict[str, _JointSpec] = {}

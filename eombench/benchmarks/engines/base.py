@@ -30,6 +30,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from eombench.robots.floating import BODY, trunk_pose, velocity_map
 from eombench.robots.model import Robot, validate
 
 
@@ -136,6 +137,10 @@ class ReferenceEngine(abc.ABC):
     distribution: ClassVar[str]
     """The Python distribution that provides the engine (for its version)."""
 
+    free_velocity: ClassVar[tuple[str, str]] = (BODY, BODY)
+    """The axes of the engine's free-joint velocity: ``(linear, angular)``, each ``'world'`` or ``'body'``
+    (:func:`~eombench.robots.floating.velocity_map`)."""
+
     def __init__(self, robot: Robot):
         if robot.is_parametric:
             robot = robot.numeric()
@@ -154,7 +159,18 @@ class ReferenceEngine(abc.ABC):
     @abc.abstractmethod
     def _load(self, robot: Robot) -> Sequence[int]:
         """Build the engine's model of ``robot``; return, for each robot joint
-        ``k``, the index of its coordinate in the engine."""
+        ``k``, the index of its coordinate in the engine.
+
+        A floating robot is loaded with the engine's own free joint: the first six entries are then the
+        engine's velocity indices of the trunk's linear velocity (x, y, z) and angular velocity (x, y, z), in
+        the axes of :attr:`free_velocity`, and the evaluators take the engine's configuration vector
+        (:meth:`_configuration`) and velocity vector (``nv`` = the robot's ``dof``)."""
+
+    def _configuration(self, position: np.ndarray, rotation: np.ndarray, joints: np.ndarray) -> np.ndarray:
+        """A floating robot's configuration in the engine's layout: the trunk's ``position`` and ``rotation``
+        (world) and the other joints' values ``joints`` in the engine's velocity order (the free joint's six
+        entries left as they are).  Engines that take floating robots implement it."""
+        raise NotImplementedError(f"{self.name} does not take floating robots here")
 
     @abc.abstractmethod
     def _mass_matrix(self, q: np.ndarray) -> np.ndarray:
@@ -190,21 +206,55 @@ class ReferenceEngine(abc.ABC):
 
     def mass_matrix(self, q) -> np.ndarray:
         """The mass matrix ``M(q)`` (metric tensor ``a_αγ``, (10.8)), shape ``(n, n)``, symmetric."""
+        if self.robot.floating:
+            q_e, _, T, _ = self._floating_state(q, None)
+            return T.T @ self._mass_matrix(q_e) @ T
         return self._to_robot_order(self._mass_matrix(self._to_engine_order(q, "q")))
 
     def velocity_term(self, q, qd) -> np.ndarray:
         """``C(q, q̇) q̇``: the velocity-product part of (10.9), gravity excluded, shape ``(n,)``."""
+        if self.robot.floating:                # Tᵀ (M_e Ṫ q̇ + C_e v): the engine's terms at v = T q̇
+            q_e, v, T, dT = self._floating_state(q, qd)
+            return T.T @ (self._mass_matrix(q_e) @ (dT @ np.asarray(qd, dtype=float)) + self._velocity_term(q_e, v))
         return self._to_robot_order(self._velocity_term(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd")))
 
     def gravity_term(self, q) -> np.ndarray:
         """``g(q)``: the generalized force of gravity moved to the left side of (10.9), shape ``(n,)``."""
+        if self.robot.floating:
+            q_e, _, T, _ = self._floating_state(q, None)
+            return T.T @ self._gravity_term(q_e)
         return self._to_robot_order(self._gravity_term(self._to_engine_order(q, "q")))
 
     def coriolis_matrix(self, q, qd) -> np.ndarray | None:
         """A Coriolis matrix with ``C(q, q̇) q̇`` equal to :meth:`velocity_term` and ``Ṁ − 2C``
-        skew-symmetric, or ``None`` if the engine does not provide one."""
+        skew-symmetric, or ``None`` if the engine does not provide one.
+
+        For a floating robot the engine's ``C_e`` (in its free joint's velocities) is brought to the robot's
+        coordinates as ``Tᵀ (C_e T + M_e Ṫ)``: the same ``C q̇`` and skew-symmetry, but not necessarily the
+        Christoffel matrix of the Euler coordinates (such ``C`` differ by a skew ``D`` with ``D q̇ = 0``)."""
+        if self.robot.floating:
+            q_e, v, T, dT = self._floating_state(q, qd)
+            C = self._coriolis_matrix(q_e, v)
+            return None if C is None else T.T @ (C @ T + self._mass_matrix(q_e) @ dT)
         C = self._coriolis_matrix(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"))
         return None if C is None else self._to_robot_order(C)
+
+    def _floating_state(self, q, qd):
+        """A floating robot's state in the engine: its configuration ``q_e``, velocity ``v = T q̇`` and the
+        velocity map ``T`` (``nv × n``: the free joint's ``S`` (:func:`~eombench.robots.floating.velocity_map`)
+        on its six rows, the joints' order elsewhere) and ``Ṫ`` (along ``q̇``; zero without ``qd``)."""
+        q = self._checked(q, "q")
+        qd = np.zeros(self.dof) if qd is None else self._checked(qd, "qd")
+        S, dS = velocity_map(q, qd, linear=self.free_velocity[0], angular=self.free_velocity[1])
+        T, dT = np.zeros((self.dof, self.dof)), np.zeros((self.dof, self.dof))
+        free = self._engine_index[:6]
+        T[np.ix_(free, range(6))], dT[np.ix_(free, range(6))] = S, dS
+        rest = self._engine_index[6:]
+        T[rest, range(6, self.dof)] = 1.0
+        position, rotation = trunk_pose(q)
+        joints = np.zeros(self.dof)
+        joints[rest] = q[6:]
+        return self._configuration(position, rotation, joints), T @ qd, T, dT
 
     def evaluate(self, q, qd) -> EngineResult:
         """All terms of (10.9) at ``(q, q̇)``."""
@@ -213,7 +263,15 @@ class ReferenceEngine(abc.ABC):
 
     def constrained_dynamics(self, q, qd, tau) -> ConstrainedResult:
         """``q̈`` and the generalized reaction of the robot's constraints at a consistent state, under
-        the drives ``τ`` (form (10.40)); raises :class:`ConstraintsUnsupported` if the engine has none."""
+        the drives ``τ`` (form (10.40)); raises :class:`ConstraintsUnsupported` if the engine has none.
+
+        A floating robot's are brought from the engine's free joint: the engine is driven by ``τ_e`` with
+        ``Tᵀ τ_e = τ``, its acceleration ``v̇ = T q̈ + Ṫ q̇`` gives ``q̈``, its reaction ``Q_e`` gives ``Tᵀ Q_e``."""
+        if self.robot.floating:
+            q_e, v, T, dT = self._floating_state(q, qd)
+            vdot, reaction, how = self._constrained_dynamics(q_e, v, np.linalg.solve(T.T, self._checked(tau, "tau")))
+            qdd = np.linalg.solve(T, vdot - dT @ self._checked(qd, "qd"))
+            return ConstrainedResult(qdd, T.T @ reaction, how)
         qdd, reaction, how = self._constrained_dynamics(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"),
                                                         self._to_engine_order(tau, "tau"))
         return ConstrainedResult(self._to_robot_order(qdd), self._to_robot_order(reaction), how)
@@ -234,15 +292,19 @@ class ReferenceEngine(abc.ABC):
         return f"{type(self).__name__}(robot={self.robot.name!r}, dof={self.dof})"
 
     # -- sizes and orders ----------------------------------------------------
-    def _to_engine_order(self, values, label: str) -> np.ndarray:
-        """``values`` (robot order) as a float vector in engine order, after checking its size."""
+    def _checked(self, values, label: str) -> np.ndarray:
+        """``values`` as a float vector of one entry per joint (robot order), after checking its size."""
         vector = np.asarray(values, dtype=float)
         if vector.shape != (self.dof,):
             received = f"shape {vector.shape}" if vector.ndim != 1 else f"{vector.shape[0]} entries"
             raise ValueError(f"{self.name}: {label} must have {self.dof} entries (one per joint of robot "
                              f"'{self.robot.name}'), received {received}")
+        return vector
+
+    def _to_engine_order(self, values, label: str) -> np.ndarray:
+        """``values`` (robot order) as a float vector in engine order, after checking its size."""
         engine_vector = np.empty(self.dof)
-        engine_vector[self._engine_index] = vector
+        engine_vector[self._engine_index] = self._checked(values, label)
         return engine_vector
 
     def _to_robot_order(self, values: np.ndarray) -> np.ndarray:

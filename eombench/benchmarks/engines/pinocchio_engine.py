@@ -35,10 +35,11 @@ from __future__ import annotations
 import numpy as np
 import pinocchio as pin
 
-from eombench.benchmarks.engines.base import ReferenceEngine, available_memory
+from eombench.benchmarks.engines.base import ConstraintsUnsupported, ReferenceEngine, available_memory
 from eombench.robots.assembly import numerics
 from eombench.robots.constraints import JointCoupling, Weld
 from eombench.robots.export import to_urdf
+from eombench.robots.floating import quaternion_wxyz
 from eombench.robots.model import ModelError, Robot
 
 DATA_PEAK_BYTES_PER_NV3 = 66
@@ -69,16 +70,42 @@ class PinocchioEngine(ReferenceEngine):
         self.model_without_gravity = self.model.copy()
         self.model_without_gravity.gravity = pin.Motion.Zero()
         self.data = self.data_without_gravity = self.model.createData()
-        if not self.model.nq == self.model.nv == robot.dof:
+        nq = robot.dof + 1 if robot.floating else robot.dof        # the free flyer: a quaternion, three rates
+        if not (self.model.nq, self.model.nv) == (nq, robot.dof):
             raise ModelError(f"Pinocchio built a model with nq = {self.model.nq}, nv = {self.model.nv} from the "
-                             f"exported URDF; expected {robot.dof} (one coordinate per joint)", source=robot.name)
+                             f"exported URDF; expected {nq} and {robot.dof}", source=robot.name)
         index = []
-        for joint in robot.joints:
+        if robot.floating:
+            index = self._free_flyer(robot)
+        for joint in robot.joints[len(index):]:
             if not self.model.existJointName(joint.name):
                 raise ModelError("Pinocchio's model has no joint of this name", source=robot.name,
                                  element=f"joint '{joint.name}'")
             index.append(self.model.joints[self.model.getJointId(joint.name)].idx_v)
         return index
+
+    def _free_flyer(self, robot: Robot) -> list[int]:
+        """The velocity indices of the free flyer (the exported URDF's ``floating`` joint): the trunk's linear,
+        then angular velocity, both in the trunk's axes (``LOCAL``)."""
+        name = robot.base.name
+        joint = self.model.joints[self.model.getJointId(name)] if self.model.existJointName(name) else None
+        if joint is None or joint.shortname() != "JointModelFreeFlyer":
+            raise ModelError("Pinocchio's model has no free flyer of this name", source=robot.name,
+                             element=f"free joint '{name}'")
+        self._free_q = joint.idx_q
+        return list(range(joint.idx_v, joint.idx_v + 6))
+
+    def _configuration(self, position, rotation, joints):
+        """Pinocchio's ``q``: the free flyer's position and quaternion ``(x, y, z, w)``, then each joint's value
+        at its ``idx_q``."""
+        q = np.zeros(self.model.nq)
+        for joint_id in range(1, self.model.njoints):
+            joint = self.model.joints[joint_id]
+            if joint.idx_q != self._free_q:
+                q[joint.idx_q] = joints[joint.idx_v]
+        w, x, y, z = quaternion_wxyz(rotation)
+        q[self._free_q:self._free_q + 7] = (*position, x, y, z, w)
+        return q
 
     def _mass_matrix(self, q):
         upper = pin.crba(self.model, self.data, q)
@@ -94,7 +121,12 @@ class PinocchioEngine(ReferenceEngine):
         return pin.computeCoriolisMatrix(self.model, self.data, q, qd).copy()
 
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """``τ = M q̈ + C q̇ + g`` by ``pin.rnea`` (robot order)."""
+        """``τ = M q̈ + C q̇ + g`` by ``pin.rnea`` (robot order); for a floating robot ``Tᵀ rnea(q_e, T q̇,
+        T q̈ + Ṫ q̇)``."""
+        if self.robot.floating:
+            q_e, v, T, dT = self._floating_state(q, qd)
+            a = T @ self._checked(qdd, "qdd") + dT @ self._checked(qd, "qd")
+            return T.T @ pin.rnea(self.model, self.data, q_e, v, a)
         tau = pin.rnea(self.model, self.data, self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"),
                        self._to_engine_order(qdd, "qdd"))
         return self._to_robot_order(tau)
@@ -117,6 +149,9 @@ class PinocchioEngine(ReferenceEngine):
         return models
 
     def _constrained_dynamics(self, q, qd, tau):
+        if self.robot.floating and any(isinstance(c, JointCoupling) for c in self.robot.constraints):
+            raise ConstraintsUnsupported("pinocchio: a floating robot's joint couplings have no rigid constraint "
+                                         "model here (its KKT path takes the harness's J in its own coordinates)")
         if not hasattr(self, "_constraints"):
             self._constraints = self._constraint_models()
             if self._constraints is not None:
