@@ -69,9 +69,10 @@ def pybullet_data_file(relative: str) -> Path:
     return path
 
 
-def _urdf(path: Callable[[], Path], *, name: str, fixed: tuple[str, ...] = ()) -> Callable[[], Robot]:
+def _urdf(path: Callable[[], Path], *, name: str, fixed: tuple[str, ...] = (),
+          floating: bool = False) -> Callable[[], Robot]:
     def build() -> Robot:
-        return load_urdf(path(), name=name, fixed=fixed)
+        return load_urdf(path(), name=name, fixed=fixed, floating=floating)
 
     return build
 
@@ -104,6 +105,12 @@ def _dh_file(filename: str, *, name: str) -> Callable[[], Robot]:
 # ---------------------------------------------------------------------------
 # The catalogue
 # ---------------------------------------------------------------------------
+
+TALOS_GRIPPER_JOINTS = tuple(f"gripper_{side}_{part}" for side in ("left", "right") for part in (
+    "joint", "inner_double_joint", "fingertip_1_joint", "fingertip_2_joint", "motor_single_joint",
+    "inner_single_joint", "fingertip_3_joint"))
+"""TALOS's gripper joints (seven a hand, six of them <mimic> the first), locked as the catalogue's ``panda``
+locks its fingers: the humanoid's 30 joints of legs, torso, arms and head stay."""
 
 
 @dataclass(frozen=True)
@@ -189,6 +196,31 @@ CATALOGUE: tuple[CatalogueEntry, ...] = (
         "example-robot-data: panda_description/urdf/panda.urdf with its fingers, panda_finger_joint2 coupled to "
         "panda_finger_joint1 by its <mimic> (a joint coupling, mobility 8)",
         _urdf(lambda: example_robot_data("panda_description/urdf/panda.urdf"), name="panda_fingers"), mobility=8),
+    CatalogueEntry(
+        "solo12", 18, "PPPRRR" + "R" * 12,
+        "example-robot-data: solo_description/robots/solo12.urdf (ODRI Solo-12 quadruped), floating base",
+        _urdf(lambda: example_robot_data("solo_description/robots/solo12.urdf"), name="solo12", floating=True)),
+    CatalogueEntry(
+        "anymal_c", 18, "PPPRRR" + "R" * 12,
+        "example-robot-data: anymal_c_simple_description/urdf/anymal.urdf (ANYbotics ANYmal C), floating base",
+        _urdf(lambda: example_robot_data("anymal_c_simple_description/urdf/anymal.urdf"), name="anymal_c",
+              floating=True)),
+    CatalogueEntry(
+        "talos", 36, "PPPRRR" + "R" * 30,
+        "example-robot-data: talos_data/robots/talos_full_v2.urdf (PAL Robotics TALOS humanoid: legs, torso, arms "
+        "and head), floating base, the 14 gripper joints fixed",
+        _urdf(lambda: example_robot_data("talos_data/robots/talos_full_v2.urdf"), name="talos", floating=True,
+              fixed=TALOS_GRIPPER_JOINTS)),
+    CatalogueEntry(
+        "iris", 6, "PPPRRR",
+        "example-robot-data: iris_description/robots/iris_simple.urdf (3DR Iris quadrotor, one rigid body), "
+        "floating base",
+        _urdf(lambda: example_robot_data("iris_description/robots/iris_simple.urdf"), name="iris", floating=True)),
+    CatalogueEntry(
+        "space_manipulator", 13, "PPPRRR" + "R" * 7,
+        "a free-flying satellite with a 7-DoF S-R-S arm, no gravity (illustrative mass properties); "
+        "robots/data/space_manipulator.yaml",
+        _dh_file("space_manipulator.yaml", name="space_manipulator")),
 )
 _BY_NAME = {entry.name: entry for entry in CATALOGUE}
 
@@ -240,26 +272,36 @@ def get_robot(spec: str) -> Robot:
         raise ModelError(_unknown_message(spec))
     spec = spec.strip()
     if spec.endswith(FLOATING_SUFFIX) and spec not in _BY_NAME:
-        return _floating_robot(get_robot(spec[:-len(FLOATING_SUFFIX)]), spec)
+        return _floating_robot(spec[:-len(FLOATING_SUFFIX)].strip())
     if spec in _BY_NAME:
         return _catalogue_robot(spec)
     if spec.startswith(CHAIN_PREFIX):
         return random_chain(*_parse_chain(spec))
-    if spec.lower().endswith(ROBOT_FILE_SUFFIXES) or os.path.sep in spec or "/" in spec:
-        path = Path(spec).expanduser()
-        if path.exists() and not path.is_file():
-            raise ModelError("exists but is not a robot file (eombench reads .urdf, .xml (MJCF), .yaml, .yml and "
-                             ".toml files)", source=spec)
-        if not path.is_file():
-            raise ModelError("no such robot file; check the path, or give a catalogue name (see 'eombench robots')",
-                             source=spec)
-        if path.suffix.lower() not in ROBOT_FILE_SUFFIXES:
-            raise ModelError(f"unsupported robot file type '{path.suffix}'; give a .urdf, .xml (MJCF), .yaml, .yml "
-                             "or .toml file", source=spec)
-        resolved = path.resolve()
-        stat = resolved.stat()
-        return _file_robot(str(resolved), stat.st_mtime_ns, stat.st_size)
+    if _is_path(spec):
+        return _path_robot(spec)
     raise ModelError(_unknown_message(spec))
+
+
+def _is_path(spec: str) -> bool:
+    return spec not in _BY_NAME and (spec.lower().endswith(ROBOT_FILE_SUFFIXES) or os.path.sep in spec or "/" in spec)
+
+
+def _path_robot(spec: str, floating: bool = False) -> Robot:
+    """The robot of the file ``spec`` (checked: exists, is a file of a known type), its base set free with
+    ``floating``."""
+    path = Path(spec).expanduser()
+    if path.exists() and not path.is_file():
+        raise ModelError("exists but is not a robot file (eombench reads .urdf, .xml (MJCF), .yaml, .yml and "
+                         ".toml files)", source=spec)
+    if not path.is_file():
+        raise ModelError("no such robot file; check the path, or give a catalogue name (see 'eombench robots')",
+                         source=spec)
+    if path.suffix.lower() not in ROBOT_FILE_SUFFIXES:
+        raise ModelError(f"unsupported robot file type '{path.suffix}'; give a .urdf, .xml (MJCF), .yaml, .yml "
+                         "or .toml file", source=spec)
+    resolved = path.resolve()
+    stat = resolved.stat()
+    return _file_robot(str(resolved), stat.st_mtime_ns, stat.st_size, floating)
 
 
 def _unknown_message(spec) -> str:
@@ -285,11 +327,17 @@ def _parse_chain(spec: str) -> tuple[int, int]:
     return dof, seed
 
 
-@functools.lru_cache(maxsize=32)
-def _floating_robot(robot: Robot, spec: str) -> Robot:
-    if robot.floating:
+def _floating_robot(spec: str) -> Robot:
+    """The robot of ``spec`` with its base set free (a file of one free body and no joint, a quadrotor, too)."""
+    robot = _path_robot(spec, floating=True) if _is_path(spec) else get_robot(spec)
+    if robot.floating and not _is_path(spec):
         raise ModelError(f"the robot floats already (free joint '{robot.base.name}'); drop '{FLOATING_SUFFIX}'",
-                         source=spec)
+                         source=spec + FLOATING_SUFFIX)
+    return robot if robot.floating else _set_free(robot)
+
+
+@functools.lru_cache(maxsize=32)
+def _set_free(robot: Robot) -> Robot:
     return validate(replace(make_floating(robot), name=f"{robot.name}{FLOATING_SUFFIX}"))
 
 
@@ -299,11 +347,11 @@ def _catalogue_robot(name: str) -> Robot:
 
 
 @functools.lru_cache(maxsize=32)
-def _file_robot(path: str, mtime_ns: int, size: int) -> Robot:
-    """Keyed by modification time and size too, so an edited file is read again."""
+def _file_robot(path: str, mtime_ns: int, size: int, floating: bool = False) -> Robot:
+    """Keyed by modification time and size too, so an edited file is read again.  ``floating``: the file's
+    robot with its base set free (a URDF's root link; the others' base, made free after reading)."""
     if path.lower().endswith(".urdf"):
-        return validate(load_urdf(path))
-    if path.lower().endswith(".xml"):
-        return validate(load_mjcf(path))
-
-    return load_dh_file(path)
+        robot = load_urdf(path, floating=floating)
+        return validate(robot if not floating else replace(robot, name=f"{robot.name}{FLOATING_SUFFIX}"))
+    robot = validate(load_mjcf(path)) if path.lower().endswith(".xml") else load_dh_file(path)
+    return _set_free(robot) if floating and not robot.floating else robot

@@ -110,25 +110,37 @@ def make_floating(robot: Robot, name: str = DEFAULT_NAME, *, world: str = "world
                    base=FloatingBase(name), dh=None)
 
 
+def describe_base(robot: Robot) -> str:
+    """One line on the robot's base, for the verbs' reports: where it floats, its free joint and coordinates;
+    where it is fixed, which link is welded to the world and how to set it free (a file's floating robot read
+    with its root welded says nothing of it itself)."""
+    if robot.floating:
+        parts = " ".join(part for part, _, _ in FREE_JOINT_PARTS)
+        return (f"floating base: free joint '{robot.base.name}' moves '{robot.links[robot.base.trunk].name}', "
+                f"coordinates {parts} (Z-Y-X Euler angles, pitch drawn within ±{math.degrees(PITCH_LIMIT):.1f}°); "
+                "engines' own free joints compared through v = S(q) q̇")
+    return (f"fixed base: link '{robot.links[0].name}' is welded to the world (append '+floating' to the robot "
+            "to set it free)")
+
+
 # ---------------------------------------------------------------------------
 # The trunk's pose and the velocity map to an engine's free joint
 # ---------------------------------------------------------------------------
 
 
-def _rot(axis: int, angle: float) -> np.ndarray:
-    c, s = math.cos(angle), math.sin(angle)
-    if axis == 0:
-        return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-    if axis == 1:
-        return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+def _rotation_zyx(yaw, pitch, roll, cos, sin) -> list[list]:
+    """``Rz(ψ) Ry(θ) Rx(φ)`` written out, for any scalars with ``cos`` and ``sin``."""
+    cy, sy, cp, sp, cr, sr = cos(yaw), sin(yaw), cos(pitch), sin(pitch), cos(roll), sin(roll)
+    return [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr]]
 
 
 def trunk_pose(q) -> tuple[np.ndarray, np.ndarray]:
     """Position ``p`` and rotation ``R = Rz(ψ) Ry(θ) Rx(φ)`` of the trunk's frame in the world, from the six
     free-joint coordinates ``q[0:6] = (x, y, z, ψ, θ, φ)``."""
     x, y, z, yaw, pitch, roll = (float(v) for v in q[:6])
-    return np.array([x, y, z]), _rot(2, yaw) @ _rot(1, pitch) @ _rot(0, roll)
+    return np.array([x, y, z]), np.array(_rotation_zyx(yaw, pitch, roll, math.cos, math.sin))
 
 
 def quaternion_wxyz(R: np.ndarray) -> np.ndarray:
@@ -136,18 +148,22 @@ def quaternion_wxyz(R: np.ndarray) -> np.ndarray:
     return np.array(quaternion_from_rotation(R))
 
 
-def _skew(v) -> np.ndarray:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 WORLD, BODY = "world", "body"
 """The axes an engine gives a free joint's linear or angular velocity in: the world's, or the trunk's own."""
 
 
 def velocity_map(q, qd, *, linear: str, angular: str) -> tuple[np.ndarray, np.ndarray]:
-    """``S`` and ``Ṡ`` (6 × 6) of the map ``(v, ω) = S(q) q̇`` from the rates of the six free-joint coordinates to
-    the trunk's linear velocity ``v`` (of its frame origin) and angular velocity ``ω``, each in the ``world``'s or
-    the ``body``'s axes.
+    """``S`` and ``Ṡ`` (6 × 6 float arrays) of :func:`velocity_map_entries` at a numeric state."""
+    S, dS = velocity_map_entries([float(v) for v in q[:6]], [float(v) for v in qd[:6]], linear=linear,
+                                 angular=angular, cos=math.cos, sin=math.sin)
+    return np.array(S, dtype=float), np.array(dS, dtype=float)
+
+
+def velocity_map_entries(q, qd, *, linear: str, angular: str, cos, sin) -> tuple[list[list], list[list]]:
+    """``S`` and ``Ṡ`` (6 × 6, as lists of rows) of the map ``(v, ω) = S(q) q̇`` from the rates of the six
+    free-joint coordinates to the trunk's linear velocity ``v`` (of its frame origin) and angular velocity
+    ``ω``, each in the ``world``'s or the ``body``'s axes; for any scalars (floats, sympy, casadi, Drake
+    expressions) with their ``cos`` and ``sin``.
 
     With ``R = Rz(ψ) Ry(θ) Rx(φ)`` and the rates ``(ψ̇, θ̇, φ̇)``:
     ``ω_world = E_w (ψ̇, θ̇, φ̇)``, ``E_w = [e_z, Rz e_y, Rz Ry e_x]``; ``ω_body = Rᵀ ω_world = E_b (ψ̇, θ̇, φ̇)``;
@@ -156,25 +172,31 @@ def velocity_map(q, qd, *, linear: str, angular: str) -> tuple[np.ndarray, np.nd
     """
     if linear not in (WORLD, BODY) or angular not in (WORLD, BODY):
         raise ValueError(f"linear and angular are '{WORLD}' or '{BODY}', got {linear!r}, {angular!r}")
-    _, R = trunk_pose(q)
-    yaw, pitch, roll = (float(v) for v in q[3:6])
-    dyaw, dpitch, droll = (float(v) for v in qd[3:6])
-    cy, sy, cp, sp, cr, sr = (math.cos(yaw), math.sin(yaw), math.cos(pitch), math.sin(pitch), math.cos(roll),
-                              math.sin(roll))
-    E_world = np.array([[0.0, -sy, cy * cp], [0.0, cy, sy * cp], [1.0, 0.0, -sp]])
-    dE_world = np.array([[0.0, -cy * dyaw, -sy * cp * dyaw - cy * sp * dpitch],
-                         [0.0, -sy * dyaw, cy * cp * dyaw - sy * sp * dpitch],
-                         [0.0, 0.0, -cp * dpitch]])
-    E_body = np.array([[-sp, 0.0, 1.0], [cp * sr, cr, 0.0], [cp * cr, -sr, 0.0]])
-    dE_body = np.array([[-cp * dpitch, 0.0, 0.0],
-                        [-sp * sr * dpitch + cp * cr * droll, -sr * droll, 0.0],
-                        [-sp * cr * dpitch - cp * sr * droll, -cr * droll, 0.0]])
-    omega_body = E_body @ np.array([dyaw, dpitch, droll])
-    S, dS = np.zeros((6, 6)), np.zeros((6, 6))
-    if linear == WORLD:
-        S[0:3, 0:3] = np.eye(3)
+    yaw, pitch, roll = q[3:6]
+    dyaw, dpitch, droll = qd[3:6]
+    cy, sy, cp, sp, cr, sr = cos(yaw), sin(yaw), cos(pitch), sin(pitch), cos(roll), sin(roll)
+    zero = 0 * dyaw
+    one = zero + 1
+    if angular == WORLD:
+        E = [[zero, -sy, cy * cp], [zero, cy, sy * cp], [one, zero, -sp]]
+        dE = [[zero, -cy * dyaw, -sy * cp * dyaw - cy * sp * dpitch],
+              [zero, -sy * dyaw, cy * cp * dyaw - sy * sp * dpitch],
+              [zero, zero, -cp * dpitch]]
     else:
-        S[0:3, 0:3] = R.T
-        dS[0:3, 0:3] = -_skew(omega_body) @ R.T
-    S[3:6, 3:6], dS[3:6, 3:6] = (E_world, dE_world) if angular == WORLD else (E_body, dE_body)
+        E = [[-sp, zero, one], [cp * sr, cr, zero], [cp * cr, -sr, zero]]
+        dE = [[-cp * dpitch, zero, zero],
+              [-sp * sr * dpitch + cp * cr * droll, -sr * droll, zero],
+              [-sp * cr * dpitch - cp * sr * droll, -cr * droll, zero]]
+    if linear == WORLD:
+        L = [[one if i == j else zero for j in range(3)] for i in range(3)]
+        dL = [[zero] * 3 for _ in range(3)]
+    else:
+        R = _rotation_zyx(yaw, pitch, roll, cos, sin)
+        L = [[R[j][i] for j in range(3)] for i in range(3)]                    # Rᵀ
+        w = [-sp * dyaw + droll, cp * sr * dyaw + cr * dpitch, cp * cr * dyaw - sr * dpitch]     # ω_body
+        W = [[zero, -w[2], w[1]], [w[2], zero, -w[0]], [-w[1], w[0], zero]]
+        dL = [[-sum((W[i][k] * L[k][j] for k in range(1, 3)), W[i][0] * L[0][j]) for j in range(3)]
+              for i in range(3)]                                               # −[ω_body]× Rᵀ
+    S = [L[i] + [zero] * 3 for i in range(3)] + [[zero] * 3 + E[i] for i in range(3)]
+    dS = [dL[i] + [zero] * 3 for i in range(3)] + [[zero] * 3 + dE[i] for i in range(3)]
     return S, dS

@@ -48,7 +48,7 @@ import numpy as np
 
 from eombench.robots.assembly import prepare
 from eombench.robots.constraints import JointCoupling
-from eombench.robots.floating import make_floating
+from eombench.robots.floating import DEFAULT_NAME, make_floating
 from eombench.robots.model import (
     FIXED,
     PRISMATIC,
@@ -88,8 +88,9 @@ _XML_ERROR_HINTS = {
 
 
 def load_urdf(source: str | os.PathLike, *, name: str | None = None, fixed: Iterable[str] = (),
-              gravity=STANDARD_GRAVITY) -> Robot:
-    """Load a fixed-base robot from URDF.
+              gravity=STANDARD_GRAVITY, floating: bool = False) -> Robot:
+    """Load a robot from URDF: on a fixed base, or floating where the file says so (a ``floating`` joint from a
+    massless root link ``world``) or ``floating`` asks (the root link set free).
 
     Parameters
     ----------
@@ -104,6 +105,10 @@ def load_urdf(source: str | os.PathLike, *, name: str | None = None, fixed: Iter
         single string is taken as one name.
     gravity
         Gravitational acceleration in the base frame.
+    floating
+        Set the root link free (:func:`~eombench.robots.floating.make_floating`, free joint ``root_joint``), as
+        most floating robots' files leave it (a root link not attached to ``world``).  A file with its own
+        ``floating`` joint floats without it.
 
     Returns
     -------
@@ -175,8 +180,10 @@ def load_urdf(source: str | os.PathLike, *, name: str | None = None, fixed: Iter
 
     robot = Robot(robot_name, merged_links, merged_joints, gravity=tuple(gravity), source=where)
     couplings = reader.couplings(specs, merged_joints)
-    if free is not None:
-        robot = make_floating(replace(robot, constraints=couplings), free.joint.name, world=world)
+    if free is not None or floating:
+        free_name = free.joint.name if free is not None else DEFAULT_NAME
+        robot = make_floating(replace(robot, constraints=couplings), free_name,
+                              world=world if free is not None else "world")
         couplings = robot.constraints
     if not couplings:
         return validate(robot)

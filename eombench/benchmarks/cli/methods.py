@@ -182,6 +182,7 @@ def _print_verify(report: dict) -> None:
         t.add_row(m["name"], m["status"], f"{m['formation_s']:.2f}" if m["status"] == "ok" else "-",
                   f"{passed}/{len(mine)} pass")
     console.print(t)
+    console.print(escape(report["base"]))
     if report["pairs"]:
         t = Table(title=f"Agreement between methods (exact, {report['exact_states']} rational states)")
         for column in ("a", "b", "a, Γ, Q"):

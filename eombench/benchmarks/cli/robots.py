@@ -154,6 +154,7 @@ def _print_references(report: dict, problems: list[str]) -> None:
         verdict = "[green]agree[/green]" if pair["ok"] else "[red]DISAGREE[/red]"
         table.add_row(f"{pair['a']} / {pair['b']}", *cells, verdict)
     console.print(table)
+    console.print(escape(report["base"]))
     console.print("versions: " + ", ".join(f"{engine['name']} {engine['version']}" for engine in report["engines"]))
     for name, why in report.get("skipped", {}).items():
         console.print(f"{name}: left out ({escape(why)})")

@@ -43,8 +43,14 @@ import numpy as np
 
 from eombench.benchmarks.engines import EngineUnavailable
 from eombench.benchmarks.engines.base import ConstraintsUnsupported, ReferenceEngine
-from eombench.benchmarks.engines.drake_plant import coordinate_indices, plant_from_urdf, root_link, urdf_for_drake
-from eombench.robots.export import to_urdf
+from eombench.benchmarks.engines.drake_plant import (
+    coordinate_indices,
+    drake_urdf,
+    free_body_indices,
+    plant_from_urdf,
+    root_link,
+)
+from eombench.robots.floating import WORLD, quaternion_wxyz
 from eombench.robots.model import ModelError, Robot
 
 if importlib.util.find_spec("pydrake") is None:      # the registry then holds a placeholder
@@ -66,19 +72,37 @@ class DrakeEngine(ReferenceEngine):
                                     "'pip install drake'") from None
         root = root_link(robot)
         try:
-            self.plant = plant_from_urdf(urdf_for_drake(to_urdf(robot), root), root, robot.gravity, strict=True)
+            self.plant = plant_from_urdf(drake_urdf(robot), root, robot.gravity, strict=True, weld=not robot.floating)
         except RuntimeError as error:
             what = " ".join(str(error).split())
             raise ModelError(f"Drake could not read the exported URDF: {what}", source=robot.name) from None
         self.context = self.plant.CreateDefaultContext()
         q_index, v_index = coordinate_indices(robot, self.plant)
-        if q_index != v_index:
-            raise ModelError("Drake placed a joint's position and velocity at different indices", source=robot.name)
-        return v_index
+        if not robot.floating:
+            if q_index != v_index:
+                raise ModelError("Drake placed a joint's position and velocity at different indices",
+                                 source=robot.name)
+            return v_index
+        self._q_index, self._v_index = q_index, v_index
+        self._free_q, free_v = free_body_indices(robot, self.plant)
+        linear, angular = range(free_v + 3, free_v + 6), range(free_v, free_v + 3)   # v = (ω_WB, v_WB)
+        return [*linear, *angular, *v_index]
+
+    free_velocity = (WORLD, WORLD)
+    """Drake's quaternion floating joint: ``v = (ω_WB, v_WB)``, the trunk's angular and linear velocity in the
+    world's axes (``QuaternionFloatingJoint``)."""
+
+    def _configuration(self, position, rotation, joints):
+        """Drake's ``q``: the free body's ``(q_w, q_x, q_y, q_z, x, y, z)``, each joint's value at its position
+        index."""
+        q = np.zeros(self.plant.num_positions())
+        q[self._q_index] = joints[self._v_index]
+        q[self._free_q:self._free_q + 7] = (*quaternion_wxyz(rotation), *position)
+        return q
 
     def _at(self, q, qd=None):
         self.plant.SetPositions(self.context, q)
-        self.plant.SetVelocities(self.context, np.zeros(self.dof) if qd is None else qd)
+        self.plant.SetVelocities(self.context, np.zeros(self.plant.num_velocities()) if qd is None else qd)
         return self.context
 
     def _mass_matrix(self, q):

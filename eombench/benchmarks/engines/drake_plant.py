@@ -32,11 +32,15 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
+from eombench.robots.export import to_urdf
 from eombench.robots.model import ModelError, Robot
 
 
 def root_link(robot: Robot) -> str:
-    """The URDF's root link: the one link no joint moves (eombench robots have a fixed base)."""
+    """The URDF's root link: the one link no joint moves (the base), or a floating robot's trunk (the root of
+    :func:`drake_urdf`'s tree, which Drake sets free)."""
+    if robot.floating:
+        return robot.links[robot.base.trunk].name
     moved = {j.child for j in robot.joints}
     roots = [link.name for k, link in enumerate(robot.links) if k not in moved]
     if len(roots) != 1:
@@ -54,11 +58,22 @@ def urdf_for_drake(urdf: str, root: str) -> str:
     return ET.tostring(tree, encoding="unicode")
 
 
-def plant_from_urdf(urdf: str, root: str, gravity, *, strict: bool = False):
+def drake_urdf(robot: Robot) -> str:
+    """The URDF Drake is given (:func:`urdf_for_drake` of :func:`~eombench.robots.export.to_urdf`).  A floating
+    robot's is rooted at its trunk, without the ``world`` link and ``floating`` joint (Drake's strict parser
+    refuses a ``floating`` joint: "not supported by MultibodyPlant"); Drake's own free body is the trunk left
+    unwelded, which :func:`plant_from_urdf` does for it."""
+    urdf = to_urdf(robot, world=False) if robot.floating else to_urdf(robot)
+    return urdf_for_drake(urdf, root_link(robot)) if not robot.floating else urdf
+
+
+def plant_from_urdf(urdf: str, root: str, gravity, *, strict: bool = False, weld: bool = True):
     """A finalized continuous ``MultibodyPlant<double>`` of the URDF text ``urdf``, its link ``root``
     welded to the world (unless it is Drake's ``world``), with the gravity vector ``gravity``.
 
     ``strict``: Drake's parser raises on what it would only warn about (``Parser.SetStrictParsing``).
+    ``weld=False``: the root is left free (a floating robot): ``Finalize`` gives it Drake's quaternion floating
+    joint, ``q = (q_w, q_x, q_y, q_z, x, y, z)``, ``v = (ω_WB, v_WB)``, both in the world's axes.
     """
     # Drake is optional (the peers extra): its absence makes its rows unavailable
     from pydrake.multibody.parsing import Parser
@@ -72,7 +87,7 @@ def plant_from_urdf(urdf: str, root: str, gravity, *, strict: bool = False):
         parser.SetStrictParsing()
     parser.AddModelsFromString(urdf, "urdf")
     body = plant.GetBodyByName(root)
-    if body.index() != plant.world_body().index():          # a root link "world" is Drake's world
+    if weld and body.index() != plant.world_body().index():          # a root link "world" is Drake's world
         plant.WeldFrames(plant.world_frame(), body.body_frame())
     plant.mutable_gravity_field().set_gravity_vector(np.array([float(c) for c in gravity]))
     plant.Finalize()
@@ -80,7 +95,8 @@ def plant_from_urdf(urdf: str, root: str, gravity, *, strict: bool = False):
 
 
 def coordinate_indices(robot: Robot, plant) -> tuple[list[int], list[int]]:
-    """Drake's position and velocity index of each of eombench's coordinates (robot joint order).
+    """Drake's position and velocity index of each of eombench's coordinates (robot joint order); of a floating
+    robot, of the coordinates after its free joint's six (:func:`free_body_indices` gives where the free body is).
 
     Raises
     ------
@@ -88,11 +104,13 @@ def coordinate_indices(robot: Robot, plant) -> tuple[list[int], list[int]]:
         If the plant's coordinates are not one position and one velocity per joint of the robot.
     """
     n = robot.dof
-    if plant.num_positions() != n or plant.num_velocities() != n:
+    if plant.num_positions() != n + robot.floating or plant.num_velocities() != n:
         raise ModelError(f"Drake's plant has {plant.num_positions()} positions and {plant.num_velocities()} "
-                         f"velocities for {n} joints (is the base welded?)", source=robot.name)
+                         f"velocities for {n} coordinates (is the base {'free' if robot.floating else 'welded'}?)",
+                         source=robot.name)
     q_index, v_index = [], []
-    for joint in robot.joints:
+    free = free_body_indices(robot, plant) if robot.floating else None
+    for joint in robot.joints[robot.base.coordinates if robot.floating else 0:]:
         if not plant.HasJointNamed(joint.name):
             raise ModelError("Drake's plant has no joint of this name", source=robot.name,
                              element=f"joint '{joint.name}'")
@@ -103,6 +121,21 @@ def coordinate_indices(robot: Robot, plant) -> tuple[list[int], list[int]]:
                              source=robot.name, element=f"joint '{joint.name}'")
         q_index.append(drake_joint.position_start())
         v_index.append(drake_joint.velocity_start())
-    if sorted(q_index) != list(range(n)) or sorted(v_index) != list(range(n)):
+    if free is not None:
+        q_index += range(free[0], free[0] + 7)
+        v_index += range(free[1], free[1] + 6)
+    if sorted(q_index) != list(range(n + robot.floating)) or sorted(v_index) != list(range(n)):
         raise ModelError("Drake's joints do not cover its coordinates once each", source=robot.name)
+    if free is not None:
+        del q_index[-7:], v_index[-6:]
     return q_index, v_index
+
+
+def free_body_indices(robot: Robot, plant) -> tuple[int, int]:
+    """Where Drake holds a floating robot's free trunk: the start of its seven positions in ``q`` and of its
+    six velocities in ``v``."""
+    body = plant.GetBodyByName(root_link(robot))
+    if not body.is_floating_base_body():
+        raise ModelError("Drake did not make the trunk a free body", source=robot.name,
+                         element=f"link '{body.name()}'")
+    return body.floating_positions_start(), body.floating_velocities_start_in_v()

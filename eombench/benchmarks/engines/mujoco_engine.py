@@ -36,6 +36,7 @@ import numpy as np
 
 from eombench.benchmarks.engines.base import ReferenceEngine
 from eombench.robots.export import MUJOCO_XML_MAX_BODY_DEPTH, body_depth, to_mjcf, to_mjspec
+from eombench.robots.floating import BODY, WORLD, quaternion_wxyz
 from eombench.robots.model import ModelError, Robot
 
 
@@ -82,25 +83,53 @@ class MujocoEngine(ReferenceEngine):
         self.data = mujoco.MjData(self.model)
         self.data_without_gravity = mujoco.MjData(self.model_without_gravity)
         self._check_nothing_added(robot)
-        index = []
-        for joint in robot.joints:
+        index = self._free_joint(robot) if robot.floating else []
+        for joint in robot.joints[len(index):]:
             try:
                 mj_joint = self.model.joint(joint.name)
             except KeyError:
                 raise ModelError("MuJoCo's model has no joint of this name", source=robot.name,
                                  element=f"joint '{joint.name}'") from None
             index.append(int(mj_joint.dofadr[0]))
-            if int(mj_joint.qposadr[0]) != index[-1]:
+            if int(mj_joint.qposadr[0]) != index[-1] + robot.floating:
                 raise ModelError("MuJoCo placed the joint's position and velocity at different addresses",
                                  source=robot.name, element=f"joint '{joint.name}'")
         return index
+
+    free_velocity = (WORLD, BODY)
+    """MuJoCo's free joint: ``qvel`` holds the linear velocity in the world's axes, then the angular velocity
+    in the body's own (MuJoCo's documentation, "Floating objects": "the linear velocity is in the global frame,
+    the angular velocity is in the local frame")."""
+
+    def _free_joint(self, robot: Robot) -> list[int]:
+        try:
+            joint = self.model.joint(robot.base.name)
+        except KeyError:
+            raise ModelError("MuJoCo's model has no free joint of this name", source=robot.name,
+                             element=f"free joint '{robot.base.name}'") from None
+        if int(joint.type[0]) != mujoco.mjtJoint.mjJNT_FREE:
+            raise ModelError("MuJoCo made it another kind of joint than a free joint", source=robot.name,
+                             element=f"free joint '{robot.base.name}'")
+        self._free_qpos, self._free_joint_id = int(joint.qposadr[0]), int(joint.id)
+        return list(range(int(joint.dofadr[0]), int(joint.dofadr[0]) + 6))
+
+    def _configuration(self, position, rotation, joints):
+        """MuJoCo's ``qpos``: the free joint's position and quaternion ``(w, x, y, z)``, each hinge or slide
+        at its ``qposadr`` (its value from its ``dofadr``)."""
+        q = np.zeros(self.model.nq)
+        for j in range(self.model.njnt):
+            if j != self._free_joint_id:
+                q[self.model.jnt_qposadr[j]] = joints[self.model.jnt_dofadr[j]]
+        q[self._free_qpos:self._free_qpos + 7] = (*position, *quaternion_wxyz(rotation))
+        return q
 
     def _check_nothing_added(self, robot: Robot) -> None:
         """MuJoCo must evaluate exactly (10.9): one coordinate per joint, no extra forces or inertia."""
         m = self.model
         problems = []
-        if not m.nq == m.nv == robot.dof:
-            problems.append(f"nq = {m.nq}, nv = {m.nv} instead of {robot.dof}")
+        nq = robot.dof + 1 if robot.floating else robot.dof        # a free joint: a quaternion, three rates
+        if not (m.nq, m.nv) == (nq, robot.dof):
+            problems.append(f"nq = {m.nq}, nv = {m.nv} instead of {nq} and {robot.dof}")
         if m.ngeom:
             problems.append(f"{m.ngeom} geoms (contacts)")
         for label, values in (("armature", m.dof_armature), ("damping", m.dof_damping),
@@ -122,14 +151,14 @@ class MujocoEngine(ReferenceEngine):
         return data
 
     def _mass_matrix(self, q):
-        data = self._forward(self.model, self.data, q, np.zeros(self.dof))
+        data = self._forward(self.model, self.data, q, np.zeros(self.model.nv))
         return _dense_mass_matrix(self.model, data)
 
     def _velocity_term(self, q, qd):
         return self._forward(self.model_without_gravity, self.data_without_gravity, q, qd).qfrc_bias.copy()
 
     def _gravity_term(self, q):
-        return self._forward(self.model, self.data, q, np.zeros(self.dof)).qfrc_bias.copy()
+        return self._forward(self.model, self.data, q, np.zeros(self.model.nv)).qfrc_bias.copy()
 
     def _constrained_dynamics(self, q, qd, tau):
         if not hasattr(self, "_constrained_model"):

@@ -31,6 +31,11 @@ every position past the 128th as zero (``g`` equals Pinocchio's at ``q`` with th
 ``calculateMassMatrix`` takes the 129th as zero.  A robot of more coordinates is refused in one line
 (:meth:`PyBulletEngine.limit_exceeded`) rather than evaluated wrongly.
 
+Floating bases.  PyBullet's dynamics commands take the joints only: for a body loaded with
+``useFixedBase=False`` they still return the joints' mass matrix and torques (a 1 × 1 mass matrix for a
+free trunk with one hinge), so a floating robot is refused in one line
+(:meth:`PyBulletEngine.limit_exceeded`) and the other engines check it.
+
 Bullet's native code prints to the process's file descriptors (a build-time
 banner on import, warnings while loading and when it builds its dynamics tree);
 that output is collected and shown only when loading fails, so that ``--json``
@@ -152,7 +157,13 @@ class PyBulletEngine(ReferenceEngine):
 
     @classmethod
     def limit_exceeded(cls, robot: Robot) -> str | None:
-        """A robot of more coordinates than PyBullet's commands carry (see the module docstring)."""
+        """A robot of more coordinates than PyBullet's commands carry, or a floating robot (see the module
+        docstring)."""
+        if robot.floating:
+            return ("pybullet does not take a floating base here: loaded with useFixedBase=False, its "
+                    "calculateMassMatrix and calculateInverseDynamics still give the joints' terms only (measured "
+                    "with PyBullet 3.2.7: a 1 x 1 mass matrix for a free trunk with one hinge, whatever base state "
+                    "is passed), so it has no free-base terms to compare")
         if robot.dof <= MAX_DEGREE_OF_FREEDOM:
             return None
         return (f"pybullet cannot take a model of {robot.dof} coordinates: its calculateInverseDynamics and "

@@ -30,6 +30,7 @@ from eombench.benchmarks.harness.constrained import consistent_states, engine_dy
 from eombench.benchmarks.harness.states import State, random_states
 from eombench.benchmarks.harness.verify import MUJOCO_CONSTRAINED_TOL, PINOCCHIO_CONSTRAINED_TOL
 from eombench.robots.constraints import row_labels
+from eombench.robots.floating import describe_base
 from eombench.robots.model import ModelError, Robot
 
 DEFAULT_ENGINES = ("pinocchio", "mujoco", "pybullet", "drake")
@@ -110,6 +111,7 @@ def cross_check(robot: Robot, states: int = 20, seed: int = 0, tol: float = 1e-9
     return {
         "robot": robot.name,
         "dof": robot.dof,
+        "base": describe_base(robot),
         "states": states,
         "seed": seed,
         "tol": tol,

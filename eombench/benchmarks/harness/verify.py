@@ -36,6 +36,7 @@ from eombench.benchmarks.harness.compare import relative_difference
 from eombench.benchmarks.harness.constrained import ConsistentState, consistent_states, engine_dynamics
 from eombench.benchmarks.harness.states import random_states
 from eombench.methods.registry import get_method, method_names
+from eombench.robots.floating import describe_base
 from eombench.robots.constraints import has_nonlinear_coupling, row_labels
 
 PINOCCHIO_CONSTRAINED_TOL = 1e-9
@@ -220,6 +221,7 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
     report = {
         "robot": robot.name,
         "dof": robot.dof,
+        "base": describe_base(robot),
         "backend": "sympy",
         "exact_states": exact_states,
         "states": states,
