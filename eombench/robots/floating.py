@@ -128,7 +128,7 @@ def describe_base(robot: Robot) -> str:
 # ---------------------------------------------------------------------------
 
 
-def _rotation_zyx(yaw, pitch, roll, cos, sin) -> list[list]:
+def rotation_zyx(yaw, pitch, roll, cos, sin) -> list[list]:
     """``Rz(ψ) Ry(θ) Rx(φ)`` written out, for any scalars with ``cos`` and ``sin``."""
     cy, sy, cp, sp, cr, sr = cos(yaw), sin(yaw), cos(pitch), sin(pitch), cos(roll), sin(roll)
     return [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
@@ -140,7 +140,7 @@ def trunk_pose(q) -> tuple[np.ndarray, np.ndarray]:
     """Position ``p`` and rotation ``R = Rz(ψ) Ry(θ) Rx(φ)`` of the trunk's frame in the world, from the six
     free-joint coordinates ``q[0:6] = (x, y, z, ψ, θ, φ)``."""
     x, y, z, yaw, pitch, roll = (float(v) for v in q[:6])
-    return np.array([x, y, z]), np.array(_rotation_zyx(yaw, pitch, roll, math.cos, math.sin))
+    return np.array([x, y, z]), np.array(rotation_zyx(yaw, pitch, roll, math.cos, math.sin))
 
 
 def quaternion_wxyz(R: np.ndarray) -> np.ndarray:
@@ -191,7 +191,7 @@ def velocity_map_entries(q, qd, *, linear: str, angular: str, cos, sin) -> tuple
         L = [[one if i == j else zero for j in range(3)] for i in range(3)]
         dL = [[zero] * 3 for _ in range(3)]
     else:
-        R = _rotation_zyx(yaw, pitch, roll, cos, sin)
+        R = rotation_zyx(yaw, pitch, roll, cos, sin)
         L = [[R[j][i] for j in range(3)] for i in range(3)]                    # Rᵀ
         w = [-sp * dyaw + droll, cp * sr * dyaw + cr * dpitch, cp * cr * dyaw - sr * dpitch]     # ω_body
         W = [[zero, -w[2], w[1]], [w[2], zero, -w[0]], [-w[1], w[0], zero]]

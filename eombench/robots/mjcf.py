@@ -6,26 +6,44 @@ sequences, ``inertiafromgeom`` and inertias computed from geoms all come out as
 MuJoCo itself would simulate them.  The compiled arrays are then mapped to the
 model:
 
-* every MuJoCo body with one ``hinge`` or ``slide`` joint becomes a link moved
-  by a revolute or prismatic joint; a body without a joint is welded to its
+* every ``hinge`` or ``slide`` joint becomes a revolute or prismatic joint; a body
+  with several joints (MuJoCo's humanoid has two or three hinges in one body)
+  becomes a chain of links, one per joint in the body's order, the links before
+  the last massless (named ``<body>__<joint>``) and the last one carrying the
+  body's mass, sites and anchors; a body without a joint is welded to its
   parent (a fixed joint, folded into the parent by
   :func:`~eombench.robots.model.merge_fixed_joints_with_placements`);
 * frames.  MuJoCo places a body by ``body_pos``/``body_quat`` in its parent's
-  body frame; its hinge turns it about the axis ``jnt_axis`` through the point
-  ``jnt_pos`` (body frame) by ``qpos − qpos0``, where ``qpos0`` is the joint's
-  ``ref`` (the value at which the body is drawn); a slide moves it along the
-  axis by ``qpos − qpos0``.  eombench's joint turns the link frame about an
-  axis through its origin by ``q`` (URDF semantics).  So the link frame of a
-  hinged body is its body frame moved by ``jnt_pos`` (same orientation), the
-  link frame of any other body is its body frame, and the joint origin is
+  body frame; then each of its joints in turn moves the (already moved) body
+  frame: a hinge turns it about the axis ``jnt_axis`` through the point
+  ``jnt_pos`` (both in the body frame) by ``qpos − qpos0``, where ``qpos0`` is
+  the joint's ``ref`` (the value at which the body is drawn); a slide moves it
+  along the axis by ``qpos − qpos0``.  eombench's joint turns the link frame
+  about an axis through its origin by ``q`` (URDF semantics).  So the link frame
+  ``F_k`` after the body's ``k``-th joint is the body frame moved by joints
+  ``1..k``, translated by ``o_k`` (same orientation; ``o_k = jnt_pos`` of a hinge,
+  ``0`` of a slide), and joint ``k``'s origin in ``F_{k−1}`` is
 
-  ``origin = Tr(−o_parent) · (body_pos, body_quat) · Tr(o) · Rot(axis, −ref)``   (hinge, ``o = jnt_pos``)
-  ``origin = Tr(−o_parent) · (body_pos, body_quat) · Tr(−ref · axis)``            (slide, ``o = 0``)
+  ``origin = P · Tr(−o_{k−1}) · Tr(o_k) · Rot(axis_k, −ref_k)``   (hinge)
+  ``origin = P · Tr(−o_{k−1}) · Tr(−ref_k · axis_k)``            (slide)
 
-  with ``o_parent`` the parent's offset.  Then ``q`` *is* MuJoCo's ``qpos``,
-  joint for joint (same order: depth-first, as MuJoCo numbers its bodies), and
-  every point of a body (``body_ipos``, sites, anchors) is ``x − o`` in its
-  link frame;
+  with ``P = Tr(−o_parent) · (body_pos, body_quat)`` for the first joint
+  (``o_0 = 0``, ``o_parent`` the offset of the parent's last link) and the
+  identity for the others; a body without a joint has the origin ``P`` and the
+  offset ``0``.  Then ``q`` *is* MuJoCo's ``qpos``, joint for joint (same order:
+  depth-first, as MuJoCo numbers its bodies, and a body's joints in their
+  order), and every point of a body (``body_ipos``, sites, anchors) is
+  ``x − o`` in its last link's frame, ``o`` that link's offset;
+* a ``<freejoint>`` (or ``<joint type="free">``) on the one body below
+  ``<worldbody>`` makes a floating robot
+  (:func:`~eombench.robots.floating.make_floating`, named as the joint, else
+  :data:`~eombench.robots.floating.DEFAULT_NAME`): that body is the trunk, its
+  link frame is its body frame, its ``pos``/``quat`` only MuJoCo's initial pose
+  (``qpos0``).  MuJoCo's seven ``qpos`` of the free joint (the body frame's
+  position and quaternion in the world) are six coordinates here, the position
+  and the Z–Y–X Euler angles of :mod:`~eombench.robots.floating`; the other
+  joints follow as MuJoCo's ``qpos[7:]``.  The world body's sites stay on the
+  world;
 * mass, centre of mass and inertia are ``body_mass``, ``body_ipos`` and
   ``R(body_iquat) diag(body_inertia) R(body_iquat)ᵀ`` (as compiled);
 * gravity is ``opt.gravity``;
@@ -55,9 +73,11 @@ geoms (beyond the inertias MuJoCo computes from them), contacts, actuators,
 sensors, tendons not used by an equality, and the joints' armature, damping,
 stiffness, friction loss and the bodies' gravity compensation.  What cannot be
 such a model is refused with a one-line
-:class:`~eombench.robots.model.ModelError`: ball and free joints, several joints
-in one body, mocap bodies, flexes, tendon and flex equalities, a joint equality
-without ``joint2``.
+:class:`~eombench.robots.model.ModelError`: ball joints, a second free joint,
+any other body on the world next to a floating one, mocap bodies, flexes,
+tendon and flex equalities, a joint equality without ``joint2`` (and, by
+MuJoCo's own compiler, a free joint below another body or with other joints
+in its body).
 """
 
 from __future__ import annotations
@@ -76,6 +96,7 @@ import numpy as np
 from eombench.robots.assembly import prepare
 from eombench.robots.constraints import JointCoupling, LoopClosure, Weld
 from eombench.robots.export import MUJOCO_XML_MAX_BODY_DEPTH
+from eombench.robots.floating import DEFAULT_NAME, make_floating
 from eombench.robots.model import (
     FIXED,
     PRISMATIC,
@@ -85,6 +106,7 @@ from eombench.robots.model import (
     ModelError,
     Robot,
     merge_fixed_joints_with_placements,
+    rpy_from_rotation,
     validate,
 )
 
@@ -95,7 +117,7 @@ _ROOT_TAG = re.compile(rb"<\s*([A-Za-z_][\w.:-]*)")
 
 
 def load_mjcf(source: str | os.PathLike, *, name: str | None = None) -> Robot:
-    """Load a fixed-base robot, and its equality constraints, from MJCF.
+    """Load a robot on a fixed or floating base, and its equality constraints, from MJCF.
 
     Parameters
     ----------
@@ -109,7 +131,8 @@ def load_mjcf(source: str | os.PathLike, *, name: str | None = None) -> Robot:
     -------
     Robot
         A validated robot: one coordinate per hinge or slide joint, numbered as MuJoCo numbers
-        them (``q`` equals MuJoCo's ``qpos``), with the equality constraints prepared
+        them (``q`` equals MuJoCo's ``qpos``), after the six of a free joint (the trunk's position and
+        Z–Y–X Euler angles, for MuJoCo's position and quaternion), with the equality constraints prepared
         (:func:`~eombench.robots.assembly.prepare`).  :attr:`Robot.source` is the file path
         (or ``"<string>"``).
 
@@ -117,8 +140,8 @@ def load_mjcf(source: str | os.PathLike, *, name: str | None = None) -> Robot:
     ------
     ModelError
         One line naming the file, the element and what to do, for a file MuJoCo cannot compile
-        and for anything that is not a fixed-base tree of hinge and slide joints with
-        connect, weld and joint equalities (see the module docstring).
+        and for anything that is not a tree of hinge and slide joints, on the world or on one free
+        joint, with connect, weld and joint equalities (see the module docstring).
 
     Examples
     --------
@@ -148,6 +171,9 @@ def load_mjcf(source: str | os.PathLike, *, name: str | None = None) -> Robot:
                              f"MuJoCo's XML parser stops at {_TINYXML_MAX_DEPTH} ({MUJOCO_XML_MAX_BODY_DEPTH} nested "
                              "<body> elements in <mujoco><worldbody>); a tree that deep has no MJCF that MuJoCo reads "
                              "(URDF has no such limit)", source=where) from None
+        if "more than 6 dofs" in message:
+            message += (" (a body has at most six degrees of freedom, and a free joint takes all six: put the "
+                        "body's other joints in a child body)")
         raise ModelError(f"MuJoCo cannot compile the model: {message}", source=where) from None
     return _Reader(mujoco, model, where).robot(name)
 
@@ -220,6 +246,16 @@ def _axis_angle(axis: np.ndarray, angle: float) -> np.ndarray:
     return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
 
 
+def _unique(used: set[str], wanted: str) -> str:
+    """``wanted``, or ``wanted_2``, ``wanted_3``, … if taken: the first name not in ``used``, added to it."""
+    candidate, k = wanted, 1
+    while candidate in used:
+        k += 1
+        candidate = f"{wanted}_{k}"
+    used.add(candidate)
+    return candidate
+
+
 def absolute_polynomial(coefficients, y0: float, x0: float) -> tuple[float, ...]:
     """``a`` with ``y = Σ a_i x^i`` from MuJoCo's ``y − y0 = Σ c_k (x − x0)^k``, expanded in exact
     rational arithmetic from the float data and rounded once; trailing zeros dropped down to ``(a0, a1)``."""
@@ -262,85 +298,120 @@ class _Reader:
         if m.nflex:
             raise self.error("<deformable>", f"has {m.nflex} flex{'es' * (m.nflex > 1)} (deformable bodies); "
                                              "eombench models rigid bodies: remove them")
-        used: set[str] = set()
+        body_names: set[str] = set()
+        self.body_names = [_unique(body_names, self._name(obj.mjOBJ_BODY, b) or f"body{b}") for b in range(m.nbody)]
+        joint_names: set[str] = set()
+        self.joint_names = {j: _unique(joint_names, self._name(obj.mjOBJ_JOINT, j) or f"joint{j}")
+                            for j in range(m.njnt)}
 
-        def unique(wanted: str | None, fallback: str) -> str:
-            text = wanted if wanted else fallback
-            candidate, k = text, 1
-            while candidate in used:
-                k += 1
-                candidate = f"{text}_{k}"
-            used.add(candidate)
-            return candidate
-
-        body_names = [unique(self._name(obj.mjOBJ_BODY, b), f"body{b}") for b in range(m.nbody)]
-        used.clear()
-        joint_names = {j: unique(self._name(obj.mjOBJ_JOINT, j), f"joint{j}") for j in range(m.njnt)}
-
-        offsets = [np.zeros(3) for _ in range(m.nbody)]   # link frame = body frame moved by the offset
-        links = [Link(body_names[0])]
+        free = self._free_joint()
+        root = 0 if free is None else int(m.jnt_bodyid[free])      # the free body's frame is the trunk's
+        self.offsets = [np.zeros(3) for _ in range(m.nbody)]       # link frame = body frame moved by the offset
+        self.body_link = {root: 0}                                 # the link carrying each body (its last joint's)
+        links = [Link(self.body_names[0]) if free is None else self._link(root, self.body_names[root], np.zeros(3))]
         joints: list[Joint] = []
-        for b in range(1, m.nbody):
-            element = f"body '{body_names[b]}'"
-            if m.body_mocapid[b] >= 0:
-                raise self.error(element, "is a mocap body (moved by the user, not by a joint); eombench models "
-                                          "fixed-base trees: remove mocap=\"true\" and give it a hinge or slide "
-                                          "joint, or none")
-            count = int(m.body_jntnum[b])
-            if count > 1:
-                names = ", ".join(repr(joint_names[j]) for j in range(m.body_jntadr[b], m.body_jntadr[b] + count))
-                raise self.error(element, f"has {count} joints ({names}); eombench needs one joint per body: split "
-                                          "it into nested bodies, one joint each")
-            parent = int(m.body_parentid[b])
-            R_body = self._quat_matrix(m.body_quat[b])
-            p_body = np.asarray(m.body_pos[b], dtype=float)
-            kind, axis, rotation, translation, lower, upper = FIXED, (0.0, 0.0, 1.0), R_body, p_body, None, None
-            joint_name = f"{body_names[b]}_weld"
-            if count == 1:
-                j = int(m.body_jntadr[b])
-                joint_name = joint_names[j]
-                jtype = int(m.jnt_type[j])
-                jel = f"joint '{joint_name}'"
-                if jtype == self.mj.mjtJoint.mjJNT_FREE:
-                    raise self.error(jel, "is a free joint (a floating base); eombench models fixed-base trees: "
-                                          "remove it to weld the body to the world")
-                if jtype == self.mj.mjtJoint.mjJNT_BALL:
-                    raise self.error(jel, "is a ball joint; eombench needs one coordinate per joint: write it as "
-                                          "three hinges in nested bodies")
-                a = np.asarray(m.jnt_axis[j], dtype=float)
-                ref = float(m.qpos0[m.jnt_qposadr[j]])
-                if jtype == self.mj.mjtJoint.mjJNT_HINGE:
-                    kind = REVOLUTE
-                    offsets[b] = np.asarray(m.jnt_pos[j], dtype=float)
-                    rotation = R_body @ _axis_angle(a, -ref) if ref != 0 else R_body
-                    translation = p_body + R_body @ offsets[b]
-                else:
-                    kind = PRISMATIC
-                    translation = p_body - ref * (R_body @ a)
-                axis = _tuple(a)
-                if m.jnt_limited[j] and m.jnt_range[j][1] > m.jnt_range[j][0]:
-                    lower, upper = float(m.jnt_range[j][0]), float(m.jnt_range[j][1])
-            translation = translation - offsets[parent]
-            joints.append(Joint(joint_name, kind, parent, b, axis=axis, origin_rotation=_mat(rotation),
-                                origin_xyz=_tuple(translation), lower=lower, upper=upper))
-            links.append(self._link(b, body_names[b], offsets[b]))
-        self.offsets = offsets
+        for b in range(root + 1, m.nbody):
+            self._body(b, links, joints, body_names)
 
-        merged_links, merged_joints, placements = merge_fixed_joints_with_placements(links, joints)
-        self.placements = placements
-        self.joint_index = {joint.name: k for k, joint in enumerate(merged_joints)}
-        self.joint_names = joint_names
-        self.body_names = body_names
+        merged_links, merged_joints, self.placements = merge_fixed_joints_with_placements(links, joints)
         robot = Robot(name if name is not None else (self._model_name() or "mjcf"), merged_links, merged_joints,
                       gravity=_tuple(m.opt.gravity), source=self.source)
+        self.shift = 0                                             # model link = merged link + shift
+        if free is not None:
+            robot = make_floating(robot, self._name(obj.mjOBJ_JOINT, free) or DEFAULT_NAME,
+                                  world=self.body_names[0])
+            self.shift = robot.base.trunk
         validate(robot)
+        self.joint_index = {joint.name: k for k, joint in enumerate(robot.joints)}
         constraints = self.equalities()
         if not constraints:
             return robot
 
-        robot = replace(robot, constraints=tuple(constraints), assembly=tuple(float(x) for x in m.qpos0))
+        robot = replace(robot, constraints=tuple(constraints), assembly=self._coordinates(m.qpos0, free))
         validate(robot)
         return prepare(robot)
+
+    def _free_joint(self) -> int | None:
+        """The free joint, if there is one: on the only body below the world (MuJoCo's compiler keeps free
+        joints on top-level bodies, alone in their body)."""
+        m = self.m
+        free = [j for j in range(m.njnt) if int(m.jnt_type[j]) == self.mj.mjtJoint.mjJNT_FREE]
+        if not free:
+            return None
+        trunk = int(m.jnt_bodyid[free[0]])
+        what = f"the floating body '{self.body_names[trunk]}' (free joint '{self.joint_names[free[0]]}')"
+        if len(free) > 1:
+            raise self.error(f"joint '{self.joint_names[free[1]]}'",
+                             f"is a second free joint, next to {what}; a floating robot has one trunk: keep one "
+                             "free joint, and load each other floating body from a file of its own")
+        for b in range(1, m.nbody):
+            if b != trunk and int(m.body_parentid[b]) == 0:
+                raise self.error(f"body '{self.body_names[b]}'",
+                                 f"is a second body on the world, next to {what}; a floating robot has one trunk "
+                                 "and nothing else: move a static body's geoms and sites into <worldbody>, and "
+                                 "load another robot from a file of its own")
+        return free[0]
+
+    def _body(self, b: int, links: list[Link], joints: list[Joint], link_names: set[str]) -> None:
+        """Append body ``b``'s joints and links: a fixed joint without a joint, else one link per joint, composed
+        in order (the links before the last one massless and named ``<body>__<joint>``, unique among
+        ``link_names``; the last one carrying the body); sets the body's offset and link."""
+        m, kinds = self.m, self.mj.mjtJoint
+        name = self.body_names[b]
+        if m.body_mocapid[b] >= 0:
+            raise self.error(f"body '{name}'", "is a mocap body (moved by the user, not by a joint); eombench "
+                                               "models trees of joints: remove mocap=\"true\" and give it hinge or "
+                                               "slide joints, or none")
+        parent = int(m.body_parentid[b])
+        parent_link = self.body_link[parent]
+        # the placement before the joint, in the parent link's frame: Tr(−o_parent) · (body_pos, body_quat)
+        rotation = self._quat_matrix(m.body_quat[b])
+        translation = np.asarray(m.body_pos[b], dtype=float) - self.offsets[parent]
+        first, count = int(m.body_jntadr[b]), int(m.body_jntnum[b])
+        if count == 0:
+            joints.append(Joint(f"{name}_weld", FIXED, parent_link, len(links), origin_rotation=_mat(rotation),
+                                origin_xyz=_tuple(translation)))
+            links.append(self._link(b, name, self.offsets[b]))
+            self.body_link[b] = len(links) - 1
+            return
+        for j in range(first, first + count):
+            joint_name = self.joint_names[j]
+            if int(m.jnt_type[j]) == kinds.mjJNT_BALL:
+                raise self.error(f"joint '{joint_name}'", "is a ball joint; eombench needs one coordinate per "
+                                                          "joint: write it as three hinge joints")
+            a = np.asarray(m.jnt_axis[j], dtype=float)
+            ref = float(m.qpos0[m.jnt_qposadr[j]])
+            offset = np.zeros(3)
+            if int(m.jnt_type[j]) == kinds.mjJNT_HINGE:   # · Tr(o) · Rot(axis, −ref)
+                kind, offset = REVOLUTE, np.asarray(m.jnt_pos[j], dtype=float)
+                translation = translation + rotation @ offset
+                rotation = rotation @ _axis_angle(a, -ref)
+            else:                                         # · Tr(−ref · axis)
+                kind = PRISMATIC
+                translation = translation - ref * (rotation @ a)
+            lower = upper = None
+            if m.jnt_limited[j] and m.jnt_range[j][1] > m.jnt_range[j][0]:
+                lower, upper = float(m.jnt_range[j][0]), float(m.jnt_range[j][1])
+            joints.append(Joint(joint_name, kind, parent_link, len(links), axis=_tuple(a),
+                                origin_rotation=_mat(rotation), origin_xyz=_tuple(translation), lower=lower,
+                                upper=upper))
+            last = j == first + count - 1
+            links.append(self._link(b, name, offset) if last else Link(_unique(link_names, f"{name}__{joint_name}")))
+            parent_link = len(links) - 1
+            # the next joint of the body starts from this link's frame: Tr(−o_k)
+            rotation, translation = np.eye(3), -offset
+        self.offsets[b] = offset
+        self.body_link[b] = parent_link
+
+    def _coordinates(self, qpos, free: int | None) -> tuple[float, ...]:
+        """The model's ``q`` of MuJoCo's ``qpos``: the same, with a free joint's position and quaternion as the
+        trunk's position and Z–Y–X Euler angles ``(ψ, θ, φ)``."""
+        qpos = [float(x) for x in qpos]
+        if free is None:
+            return tuple(qpos)
+        a = int(self.m.jnt_qposadr[free])
+        roll, pitch, yaw = rpy_from_rotation(self._quat_matrix(qpos[a + 3:a + 7]))
+        return (*qpos[a:a + 3], yaw, pitch, roll, *qpos[:a], *qpos[a + 7:])
 
     def _link(self, b: int, link_name: str, offset: np.ndarray) -> Link:
         m = self.m
@@ -352,10 +423,14 @@ class _Reader:
     # -- points fixed in bodies ------------------------------------------------
     def _point(self, b: int, x) -> tuple[int, tuple, np.ndarray]:
         """``(link, point, R)``: the model link carrying body ``b`` and the body-frame point ``x`` in that link's
-        frame, and the rotation from body-``b`` axes to the link's axes."""
-        carrier, R, p = self.placements[b]
+        frame, and the rotation from body-``b`` axes to the link's axes (the world, link 0, for MuJoCo's world
+        body under a floating robot)."""
+        if b not in self.body_link:
+            return 0, _tuple(x), np.eye(3)
+        carrier, R, p = self.placements[self.body_link[b]]
         R = np.asarray(R, dtype=float)
-        return carrier, _tuple(np.asarray(p, dtype=float) + R @ (np.asarray(x, dtype=float) - self.offsets[b])), R
+        point = np.asarray(p, dtype=float) + R @ (np.asarray(x, dtype=float) - self.offsets[b])
+        return carrier + self.shift, _tuple(point), R
 
     def _site(self, s: int) -> tuple[int, tuple, np.ndarray]:
         """``(link, point, rotation)`` of site ``s`` in the model's link frame."""

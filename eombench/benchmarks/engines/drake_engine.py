@@ -84,7 +84,7 @@ class DrakeEngine(ReferenceEngine):
                                  source=robot.name)
             return v_index
         self._q_index, self._v_index = q_index, v_index
-        self._free_q, free_v = free_body_indices(robot, self.plant)
+        self._free_q, free_v, _ = free_body_indices(robot, self.plant)
         linear, angular = range(free_v + 3, free_v + 6), range(free_v, free_v + 3)   # v = (ω_WB, v_WB)
         return [*linear, *angular, *v_index]
 

@@ -67,13 +67,16 @@ def drake_urdf(robot: Robot) -> str:
     return urdf_for_drake(urdf, root_link(robot)) if not robot.floating else urdf
 
 
-def plant_from_urdf(urdf: str, root: str, gravity, *, strict: bool = False, weld: bool = True):
+def plant_from_urdf(urdf: str, root: str, gravity, *, strict: bool = False, weld: bool = True,
+                    rpy_joint: str | None = None):
     """A finalized continuous ``MultibodyPlant<double>`` of the URDF text ``urdf``, its link ``root``
     welded to the world (unless it is Drake's ``world``), with the gravity vector ``gravity``.
 
     ``strict``: Drake's parser raises on what it would only warn about (``Parser.SetStrictParsing``).
     ``weld=False``: the root is left free (a floating robot): ``Finalize`` gives it Drake's quaternion floating
-    joint, ``q = (q_w, q_x, q_y, q_z, x, y, z)``, ``v = (ω_WB, v_WB)``, both in the world's axes.
+    joint, ``q = (q_w, q_x, q_y, q_z, x, y, z)``, ``v = (ω_WB, v_WB)``, both in the world's axes; or, with
+    ``rpy_joint`` (its name), the root is joined to the world by Drake's ``RpyFloatingJoint``:
+    ``q = (roll, pitch, yaw, x, y, z)`` with ``R = Rz(yaw) Ry(pitch) Rx(roll)``, ``v`` as above.
     """
     # Drake is optional (the peers extra): its absence makes its rows unavailable
     from pydrake.multibody.parsing import Parser
@@ -89,6 +92,11 @@ def plant_from_urdf(urdf: str, root: str, gravity, *, strict: bool = False, weld
     body = plant.GetBodyByName(root)
     if weld and body.index() != plant.world_body().index():          # a root link "world" is Drake's world
         plant.WeldFrames(plant.world_frame(), body.body_frame())
+    elif rpy_joint is not None:
+        # Drake is optional (the peers extra): its absence makes its rows unavailable
+        from pydrake.multibody.tree import RpyFloatingJoint
+
+        plant.AddJoint(RpyFloatingJoint(rpy_joint, plant.world_frame(), body.body_frame()))
     plant.mutable_gravity_field().set_gravity_vector(np.array([float(c) for c in gravity]))
     plant.Finalize()
     return plant
@@ -104,12 +112,12 @@ def coordinate_indices(robot: Robot, plant) -> tuple[list[int], list[int]]:
         If the plant's coordinates are not one position and one velocity per joint of the robot.
     """
     n = robot.dof
-    if plant.num_positions() != n + robot.floating or plant.num_velocities() != n:
+    free = free_body_indices(robot, plant) if robot.floating else None
+    if plant.num_positions() != n + (free is not None and free[2] == 7) or plant.num_velocities() != n:
         raise ModelError(f"Drake's plant has {plant.num_positions()} positions and {plant.num_velocities()} "
                          f"velocities for {n} coordinates (is the base {'free' if robot.floating else 'welded'}?)",
                          source=robot.name)
     q_index, v_index = [], []
-    free = free_body_indices(robot, plant) if robot.floating else None
     for joint in robot.joints[robot.base.coordinates if robot.floating else 0:]:
         if not plant.HasJointNamed(joint.name):
             raise ModelError("Drake's plant has no joint of this name", source=robot.name,
@@ -122,20 +130,24 @@ def coordinate_indices(robot: Robot, plant) -> tuple[list[int], list[int]]:
         q_index.append(drake_joint.position_start())
         v_index.append(drake_joint.velocity_start())
     if free is not None:
-        q_index += range(free[0], free[0] + 7)
+        q_index += range(free[0], free[0] + free[2])
         v_index += range(free[1], free[1] + 6)
-    if sorted(q_index) != list(range(n + robot.floating)) or sorted(v_index) != list(range(n)):
+    if sorted(q_index) != list(range(plant.num_positions())) or sorted(v_index) != list(range(n)):
         raise ModelError("Drake's joints do not cover its coordinates once each", source=robot.name)
     if free is not None:
-        del q_index[-7:], v_index[-6:]
+        del q_index[-free[2]:], v_index[-6:]
     return q_index, v_index
 
 
-def free_body_indices(robot: Robot, plant) -> tuple[int, int]:
-    """Where Drake holds a floating robot's free trunk: the start of its seven positions in ``q`` and of its
-    six velocities in ``v``."""
+def free_body_indices(robot: Robot, plant) -> tuple[int, int, int]:
+    """Where Drake holds a floating robot's free trunk: the start of its positions in ``q``, of its six
+    velocities in ``v``, and how many positions it has (7 for Drake's own quaternion floating body, 6 for an
+    ``RpyFloatingJoint`` named as the robot's free joint)."""
+    if plant.HasJointNamed(robot.base.name):
+        joint = plant.GetJointByName(robot.base.name)
+        return joint.position_start(), joint.velocity_start(), joint.num_positions()
     body = plant.GetBodyByName(root_link(robot))
     if not body.is_floating_base_body():
         raise ModelError("Drake did not make the trunk a free body", source=robot.name,
                          element=f"link '{body.name()}'")
-    return body.floating_positions_start(), body.floating_velocities_start_in_v()
+    return body.floating_positions_start(), body.floating_velocities_start_in_v(), 7

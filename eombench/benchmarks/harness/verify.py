@@ -36,8 +36,8 @@ from eombench.benchmarks.harness.compare import relative_difference
 from eombench.benchmarks.harness.constrained import ConsistentState, consistent_states, engine_dynamics
 from eombench.benchmarks.harness.states import random_states
 from eombench.methods.registry import get_method, method_names
-from eombench.robots.floating import describe_base
 from eombench.robots.constraints import has_nonlinear_coupling, row_labels
+from eombench.robots.floating import describe_base
 
 PINOCCHIO_CONSTRAINED_TOL = 1e-9
 """``q̈`` and ``λ`` against Pinocchio's constrained dynamics, relative (hard constraints, the same model)."""

@@ -68,6 +68,11 @@ class Peer(FormationMethod):
     install: str = ""        # the package(s) to install, for the "unavailable" message
     constrained: bool = False
     """Does the tool form constrained systems (10.40)?  Otherwise a robot with constraints is not applicable."""
+    floating: bool = False
+    """Does the tool form a floating base (its own free joint, brought to eombench's coordinates through
+    ``v = S(q) q̇``, or eombench's six free-joint coordinates as joints of its own)?  Otherwise a floating robot is
+    not applicable, with :attr:`fixed_base_only` as the reason."""
+    fixed_base_only: str = "it forms fixed-base robots only, and this robot's base floats"
 
     def __init__(self) -> None:
         self._import_s: float | None = None
@@ -96,6 +101,8 @@ class Peer(FormationMethod):
                     or f"{cls.name} has no route to {TERMS[target]}")
         if robot is not None and robot.constraints and not cls.constrained:
             return "it forms open trees only, and this robot has constraints (closed loops or coupled joints)"
+        if robot is not None and robot.floating and not cls.floating:
+            return cls.fixed_base_only
         return None
 
     def limitation(self, robot: Robot, target: str) -> str | None:

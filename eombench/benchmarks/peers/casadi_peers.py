@@ -45,6 +45,7 @@ from eombench.methods.backends import get_backend
 from eombench.methods.base import MHG, Formed
 from eombench.methods.kinematics import coordinates
 from eombench.robots.export import to_urdf
+from eombench.robots.floating import WORLD, rotation_zyx, velocity_map_entries
 from eombench.robots.model import Joint, Link, Robot, validate
 
 BACKEND = "casadi"
@@ -97,6 +98,9 @@ class Urdf2casadi(_CasadiPeer):
     modules = ("urdf2casadi.urdfparser",)
     install = "urdf2casadi"
 
+    fixed_base_only = ("urdf2casadi forms one chain from a fixed root link to a tip (its URDF parser reads "
+                       "revolute, continuous, prismatic and fixed joints); this robot's base floats")
+
     def limitation(self, robot: Robot, target: str) -> str | None:
         if not robot.is_serial:
             return "urdf2casadi forms one chain from a root to a tip link; this robot branches"
@@ -142,8 +146,16 @@ class AdamCasadi(_CasadiPeer):
     modules = ("adam.casadi",)
     install = "adam-robotics[casadi]"
 
+    floating = True
+    """adam's KinDynComputations is a floating-base library: its functions take the base pose ``H`` and, in its
+    default mixed representation, the base velocity ``(ṗ, ω)`` in the world's axes (adam's README,
+    "Velocity representation"); a fixed base is ``H = I``, ``v_b = 0``."""
+
+    def _joints(self, robot: Robot):
+        return robot.joints[robot.base.coordinates:] if robot.floating else robot.joints
+
     def limitation(self, robot: Robot, target: str) -> str | None:
-        for kind in sorted({j.type for j in robot.joints}):
+        for kind in sorted({j.type for j in self._joints(robot)}):
             if (failure := _adam_fails_on(kind)) is not None:
                 return f"adam-robotics {_version('adam-robotics')} cannot take a {kind} joint: {failure}"
         return None
@@ -153,9 +165,11 @@ class AdamCasadi(_CasadiPeer):
         from adam.casadi import KinDynComputations
 
         gravity = np.array([*map(float, robot.gravity), 0.0, 0.0, 0.0])
-        urdf = _urdf(robot)
+        urdf = to_urdf(robot, world=False) if robot.floating else _urdf(robot)   # the trunk is adam's base
+        names = [j.name for j in self._joints(robot)]
         start = time.perf_counter()
-        kindyn = KinDynComputations(urdf, [j.name for j in robot.joints], gravity=gravity)
+        kindyn = KinDynComputations(urdf, names, gravity=gravity, **(
+            {"root_link": robot.links[robot.base.trunk].name} if robot.floating else {}))
         functions = {"M": kindyn.mass_matrix_fun(), "h": kindyn.coriolis_term_fun(), "g": kindyn.gravity_term_fun()}
         return functions, time.perf_counter() - start
 
@@ -163,12 +177,37 @@ class AdamCasadi(_CasadiPeer):
         backend, x = _symbols(robot)
         ca = backend._ca
         n = robot.dof
-        H, v = ca.SX.eye(4), ca.SX.zeros(6)          # a fixed base: identity pose, no base motion
-        q, qd = _column(ca, x.q), _column(ca, x.qd)
-        M = result["M"](H, q)[6:, 6:]
-        if M.shape != (n, n):
-            raise RuntimeError(f"adam formed a {M.shape} joint mass matrix for {n} joints")
-        return self._mhg(robot, backend, x, M, result["h"](H, q, v, qd)[6:], result["g"](H, q)[6:])
+        if not robot.floating:
+            H, v = ca.SX.eye(4), ca.SX.zeros(6)          # a fixed base: identity pose, no base motion
+            q, qd = _column(ca, x.q), _column(ca, x.qd)
+            M = result["M"](H, q)[6:, 6:]
+            if M.shape != (n, n):
+                raise RuntimeError(f"adam formed a {M.shape} joint mass matrix for {n} joints")
+            return self._mhg(robot, backend, x, M, result["h"](H, q, v, qd)[6:], result["g"](H, q)[6:])
+        # A floating base: adam's H and mixed base velocity (ṗ, ω_world) from the six free-joint coordinates,
+        # and its terms brought to them, M = Tᵀ M_a T, h = Tᵀ (M_a Ṫ q̇ + h_a), g = Tᵀ g_a (T = diag(S, I)).
+        free = robot.base.coordinates
+        S, dS = velocity_map_entries(x.q[:free], x.qd[:free], linear=WORLD, angular=WORLD, cos=ca.cos, sin=ca.sin)
+        R = rotation_zyx(*x.q[3:6], cos=ca.cos, sin=ca.sin)
+        H = ca.SX.eye(4)
+        for i in range(3):
+            H[i, 3] = x.q[i]
+            for j in range(3):
+                H[i, j] = R[i][j]
+        T = ca.SX.eye(n)
+        dT = ca.SX.zeros(n, n)
+        for i in range(free):
+            for j in range(free):
+                T[i, j], dT[i, j] = S[i][j], dS[i][j]
+        s, sd = _column(ca, x.q[free:]), _column(ca, x.qd[free:])
+        qd = _column(ca, x.qd)
+        v_b = ca.mtimes(T, qd)[:free]
+        M_a = result["M"](H, s)
+        if M_a.shape != (n, n):
+            raise RuntimeError(f"adam formed a {M_a.shape} mass matrix for {n} coordinates")
+        M = ca.mtimes(ca.mtimes(T.T, M_a), T)
+        h = ca.mtimes(T.T, ca.mtimes(M_a, ca.mtimes(dT, qd)) + result["h"](H, s, v_b, sd))
+        return self._mhg(robot, backend, x, M, h, ca.mtimes(T.T, result["g"](H, s)))
 
 
 def _version(distribution: str) -> str:

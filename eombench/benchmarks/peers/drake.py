@@ -65,12 +65,18 @@ import numpy as np
 import sympy as sp
 from sympy.core.parameters import distribute
 
-from eombench.benchmarks.engines.drake_plant import coordinate_indices, plant_from_urdf, root_link, urdf_for_drake
+from eombench.benchmarks.engines.drake_plant import (
+    coordinate_indices,
+    drake_urdf,
+    free_body_indices,
+    plant_from_urdf,
+    root_link,
+)
 from eombench.benchmarks.peers.base import Peer
 from eombench.methods.backends import get_backend
 from eombench.methods.base import MHG, Formed
 from eombench.methods.kinematics import coordinates
-from eombench.robots.export import to_urdf
+from eombench.robots.floating import WORLD, velocity_map_entries
 from eombench.robots.model import Robot
 
 BACKEND = "drake"
@@ -226,6 +232,12 @@ def to_sympy(expressions, variables: dict):
 
 
 class DrakeSymbolic(Peer):
+    floating = True
+    """A floating robot's trunk is joined to the world by Drake's ``RpyFloatingJoint`` (the roll-pitch-yaw
+    positions are eombench's Z-Y-X angles; its velocities are ``(ω, v)`` in the world's axes), the joint Drake
+    offers for Euler-angle coordinates; its terms are brought to the rates of the six coordinates through
+    ``v = T q̇`` after the timed part."""
+
     name = "drake_symbolic"
     title = ("Drake MultibodyPlant<Expression>: CalcInverseDynamics with the force elements; "
              "CalcMassMatrix, CalcBiasTerm (peer)")
@@ -243,17 +255,27 @@ class DrakeSymbolic(Peer):
         from pydrake.symbolic import Expression, Variable
 
         root = root_link(robot)
-        urdf = urdf_for_drake(to_urdf(robot), root)      # without the fixed root's mass, which Drake warns of
+        urdf = drake_urdf(robot)          # without the fixed root's mass, which Drake warns of; a floating trunk
         n = robot.dof
+        free = robot.base.coordinates if robot.floating else 0
         start = time.perf_counter()
-        plant = plant_from_urdf(urdf, root, self._gravity(robot))
+        plant = plant_from_urdf(urdf, root, self._gravity(robot), weld=not robot.floating,
+                                rpy_joint=robot.base.name if robot.floating else None)
         symbolic = plant.ToSymbolic()
         q_index, v_index = coordinate_indices(robot, symbolic)
         q, v, vd = [None] * n, [None] * n, [None] * n
-        for i in range(n):
-            q[q_index[i]] = Variable(f"q{i + 1}")
-            v[v_index[i]] = Variable(f"dq{i + 1}")
-            vd[v_index[i]] = Variable(f"ddq{i + 1}")
+        for i in range(free, n):
+            q[q_index[i - free]] = Variable(f"q{i + 1}")
+            v[v_index[i - free]] = Variable(f"dq{i + 1}")
+            vd[v_index[i - free]] = Variable(f"ddq{i + 1}")
+        if robot.floating:          # the RpyFloatingJoint's own (roll, pitch, yaw, x, y, z) and (ω, v)
+            q_start, v_start, _ = free_body_indices(robot, symbolic)
+            for k, label in enumerate(("roll", "pitch", "yaw", "x", "y", "z")):
+                q[q_start + k] = Variable(f"free_{label}")
+            for k, label in enumerate(("wx", "wy", "wz", "vx", "vy", "vz")):
+                v[v_start + k], vd[v_start + k] = Variable(f"free_{label}"), Variable(f"free_d{label}")
+            q_index, v_index = [q_start + k for k in (3, 4, 5, 2, 1, 0)] + q_index, \
+                [v_start + k for k in (3, 4, 5, 0, 1, 2)] + v_index
         positions = np.array([Expression(x) for x in q])
         context = symbolic.CreateDefaultContext()
         symbolic.SetPositions(context, positions)
@@ -289,9 +311,25 @@ class DrakeSymbolic(Peer):
             variables[result["q"][qi[i]].get_id()] = x.q[i]
             variables[result["v"][vi[i]].get_id()] = x.qd[i]
             variables[result["vd"][vi[i]].get_id()] = x.qdd[i]
+        T = sp.eye(n)
+        if robot.floating:
+            # Drake's free-joint velocities v = T q̇ (ω and v in the world's axes, :func:`velocity_map_entries`) and
+            # accelerations T q̈ + Ṫ q̇ in the six coordinates; its terms come back as Tᵀ τ, Tᵀ M T, Tᵀ (M Ṫ q̇ + h).
+            free = robot.base.coordinates
+            S, dS = velocity_map_entries(x.q[:free], x.qd[:free], linear=WORLD, angular=WORLD, cos=sp.cos, sin=sp.sin)
+            T[:free, :free] = sp.Matrix(S)
+            dT = sp.zeros(n, n)
+            dT[:free, :free] = sp.Matrix(dS)
+            v, a = T * sp.Matrix(x.qd), T * sp.Matrix(x.qdd) + dT * sp.Matrix(x.qd)
+            for i in range(free):
+                variables[result["v"][vi[i]].get_id()], variables[result["vd"][vi[i]].get_id()] = v[i], a[i]
         start = time.perf_counter()
         with distribute(False):
-            if target == "tau":
+            if target == "tau" and robot.floating:
+                tau = list(T.T * sp.Matrix(to_sympy([result["tau"][vi[r]] for r in range(n)], variables)))
+                formed = Formed(method=self.name, robot=robot, backend=backend, coordinates=x,
+                                residuals=[t - d for t, d in zip(tau, x.tau)], intermediates={"tau": tau})
+            elif target == "tau":
                 tau = to_sympy([result["tau"][vi[r]] for r in range(n)], variables)
                 formed = Formed(method=self.name, robot=robot, backend=backend, coordinates=x,
                                 residuals=[t - d for t, d in zip(tau, x.tau)], intermediates={"tau": tau})
@@ -302,6 +340,11 @@ class DrakeSymbolic(Peer):
                 converted = to_sympy(drake, variables)
                 terms = MHG([converted[r * n:(r + 1) * n] for r in range(n)], converted[n * n:n * n + n],
                             converted[n * n + n:])
+                if robot.floating:
+                    M_d = sp.Matrix(terms.M)
+                    M = T.T * M_d * T
+                    h = T.T * (M_d * (dT * sp.Matrix(x.qd)) + sp.Matrix(terms.h))
+                    terms = MHG(M.tolist(), list(h), list(T.T * sp.Matrix(terms.g)))
                 E = [sp.Add(*(terms.M[r][c] * x.qdd[c] for c in range(n)), terms.h[r], terms.g[r], -x.tau[r])
                      for r in range(n)]
                 formed = Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=E, mhg=terms)

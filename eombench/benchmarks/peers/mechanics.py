@@ -156,6 +156,11 @@ def _residuals(M, F, memo: dict, unknowns: list) -> list:
 
 
 class _Peer(Peer):
+    floating = True
+    """A floating robot's free joint is six of its joints (:mod:`eombench.robots.floating`): sympy.physics.mechanics
+    takes them as any other, the trunk's position and Z-Y-X angles as generalized coordinates, as its users set a
+    free body (``ReferenceFrame.orient_body_fixed(parent, angles, 'zyx')``, the position by its coordinates)."""
+
     backends = (PEER_BACKEND,)
     modules = ("sympy.physics.mechanics",)
     install = "sympy"
