@@ -193,7 +193,7 @@ def to_mjcf(robot: Robot, *, solref=None, solimp=None) -> str:
     ET.SubElement(mj, "option", gravity=_vec(robot.gravity), integrator="RK4")
     world = ET.SubElement(mj, "worldbody")
     bodies = {0: world}
-    for k, joint in enumerate(robot.joints):
+    for joint in robot.joints:
         if joint.child in free_joint_links(robot):
             continue
         link = robot.links[joint.child]

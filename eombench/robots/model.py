@@ -276,7 +276,8 @@ class FloatingBase:
     ``name`` is the free joint's own name (the file's ``floating`` joint or ``<freejoint>``), which the
     exporters write and the engines' free joints carry; its six coordinates are ``<name>_x`` … ``<name>_roll``.
     The pitch ``θ = ±π/2`` is the parametrisation's singularity (yaw and roll turn about one axis there):
-    form (10.9) holds everywhere else, and states are drawn with ``|θ| ≤`` :data:`~eombench.robots.floating.PITCH_LIMIT`.
+    form (10.9) holds everywhere else, and states are drawn with ``|θ| ≤``
+    :data:`~eombench.robots.floating.PITCH_LIMIT`.
     """
 
     name: str
