@@ -37,9 +37,10 @@ def test_list_robots_has_every_column_and_the_chain_family_apart():
     names = [row["name"] for row in rows]
     assert len(names) == len(set(names))
     assert {"planar_2r", "double_pendulum", "scara", "stanford", "puma560", "ur5", "panda", "iiwa",
-            "fourbar", "slider_crank", "five_bar", "delta", "panda_fingers"} == set(names)
+            "fourbar", "slider_crank", "five_bar", "delta", "panda_fingers", "solo12", "anymal_c", "talos", "iris",
+            "space_manipulator"} == set(names)
     for row in rows:
-        assert set(row) == {"name", "dof", "joint_types", "source", "parametric", "mobility"}
+        assert set(row) == {"name", "dof", "joint_types", "source", "parametric", "mobility", "base"}
         assert type(row["mobility"]) is int and 0 < row["mobility"] <= row["dof"]
         assert row["source"]
         assert type(row["dof"]) is int and row["dof"] == len(row["joint_types"])      # every robot: an integer DoF
@@ -55,7 +56,9 @@ def test_every_catalogue_robot_loads_as_advertised_and_is_valid(row):
     assert robot.describe()["joint_types"] == row["joint_types"]
     assert robot.is_parametric == row["parametric"]
     assert robot.mobility == row["mobility"]
-    assert robot.is_serial or robot.constraints      # the open robots are chains; the mechanisms close loops
+    assert robot.floating == (row["base"] == "floating")
+    # the open fixed-base robots are chains; the mechanisms close loops; legged robots branch from the trunk
+    assert robot.is_serial or robot.constraints or robot.floating
     validate(robot)
     numeric = robot.numeric() if robot.is_parametric else robot
     # MuJoCo refuses inertias that no body can have (triangle inequality), independently of validate.

@@ -454,9 +454,6 @@ ONE_BODY = """<mujoco><worldbody><body name="arm">{joints}
 
 @pytest.mark.parametrize("joints, more, equality, element, what", [
     ('<joint name="shoulder" type="ball"/>', "", "", "joint 'shoulder'", "ball joint"),
-    ('<freejoint name="float"/>', "", "", "joint 'float'", "free joint"),
-    ('<joint name="j1" axis="1 0 0"/><joint name="j2" axis="0 1 0"/>', "", "", "body 'arm'",
-     "split it into nested bodies"),
     ('<joint name="j"/>', '<body name="target" mocap="true"/>', "", "body 'target'", "mocap body"),
     ('<joint name="j"/>', '<site name="s"/>', '<equality><connect site1="s" site2="ghost"/></equality>', None,
      "ghost"),

@@ -126,10 +126,13 @@ class CatalogueEntry:
     mobility: int | None = None
     """Degrees of freedom of a constrained mechanism (``dof`` counts its tree's coordinates); ``None``: an
     open tree, mobility = dof."""
+    floating: bool = False
+    """A floating base: the first six of ``dof`` are its free joint's coordinates (x y z yaw pitch roll)."""
 
     def describe(self) -> dict:
         return {"name": self.name, "dof": self.dof, "joint_types": self.joint_types, "source": self.source,
-                "parametric": self.parametric, "mobility": self.dof if self.mobility is None else self.mobility}
+                "parametric": self.parametric, "mobility": self.dof if self.mobility is None else self.mobility,
+                "base": "floating" if self.floating else "fixed"}
 
 
 CATALOGUE: tuple[CatalogueEntry, ...] = (
@@ -199,28 +202,30 @@ CATALOGUE: tuple[CatalogueEntry, ...] = (
     CatalogueEntry(
         "solo12", 18, "PPPRRR" + "R" * 12,
         "example-robot-data: solo_description/robots/solo12.urdf (ODRI Solo-12 quadruped), floating base",
-        _urdf(lambda: example_robot_data("solo_description/robots/solo12.urdf"), name="solo12", floating=True)),
+        _urdf(lambda: example_robot_data("solo_description/robots/solo12.urdf"), name="solo12", floating=True),
+        floating=True),
     CatalogueEntry(
         "anymal_c", 18, "PPPRRR" + "R" * 12,
         "example-robot-data: anymal_c_simple_description/urdf/anymal.urdf (ANYbotics ANYmal C), floating base",
         _urdf(lambda: example_robot_data("anymal_c_simple_description/urdf/anymal.urdf"), name="anymal_c",
-              floating=True)),
+              floating=True), floating=True),
     CatalogueEntry(
         "talos", 36, "PPPRRR" + "R" * 30,
         "example-robot-data: talos_data/robots/talos_full_v2.urdf (PAL Robotics TALOS humanoid: legs, torso, arms "
         "and head), floating base, the 14 gripper joints fixed",
         _urdf(lambda: example_robot_data("talos_data/robots/talos_full_v2.urdf"), name="talos", floating=True,
-              fixed=TALOS_GRIPPER_JOINTS)),
+              fixed=TALOS_GRIPPER_JOINTS), floating=True),
     CatalogueEntry(
         "iris", 6, "PPPRRR",
         "example-robot-data: iris_description/robots/iris_simple.urdf (3DR Iris quadrotor, one rigid body), "
         "floating base",
-        _urdf(lambda: example_robot_data("iris_description/robots/iris_simple.urdf"), name="iris", floating=True)),
+        _urdf(lambda: example_robot_data("iris_description/robots/iris_simple.urdf"), name="iris", floating=True),
+        floating=True),
     CatalogueEntry(
         "space_manipulator", 13, "PPPRRR" + "R" * 7,
         "a free-flying satellite with a 7-DoF S-R-S arm, no gravity (illustrative mass properties); "
         "robots/data/space_manipulator.yaml",
-        _dh_file("space_manipulator.yaml", name="space_manipulator")),
+        _dh_file("space_manipulator.yaml", name="space_manipulator"), floating=True),
 )
 _BY_NAME = {entry.name: entry for entry in CATALOGUE}
 

@@ -353,7 +353,7 @@ class _Reader:
         return free[0]
 
     def _body(self, b: int, links: list[Link], joints: list[Joint], link_names: set[str]) -> None:
-        """Append body ``b``'s joints and links: a fixed joint without a joint, else one link per joint, composed
+        """Append body ``b``'s joints and links: a fixed joint if it has no joint, else one link per joint, composed
         in order (the links before the last one massless and named ``<body>__<joint>``, unique among
         ``link_names``; the last one carrying the body); sets the body's offset and link."""
         m, kinds = self.m, self.mj.mjtJoint
@@ -371,7 +371,7 @@ class _Reader:
         if count == 0:
             joints.append(Joint(f"{name}_weld", FIXED, parent_link, len(links), origin_rotation=_mat(rotation),
                                 origin_xyz=_tuple(translation)))
-            links.append(self._link(b, name, self.offsets[b]))
+            links.append(self._link(b, name, np.zeros(3)))
             self.body_link[b] = len(links) - 1
             return
         for j in range(first, first + count):

@@ -347,6 +347,7 @@ class _URDFReader:
         R = np.array(rotation_rpy(*rpy), dtype=float)
         with np.errstate(over="ignore", invalid="ignore"):
             J_link = R @ J @ R.T
+            J_link = 0.5 * J_link + 0.5 * J_link.T      # exactly symmetric: R J Rᵀ in floats is not, by rounding
         if not np.all(np.isfinite(J_link)):
             raise self.error(element, "inertia overflows double precision")
         inertia = tuple(tuple(float(x) for x in row) for row in J_link)

@@ -38,6 +38,7 @@ from eombench.benchmarks.cli.common import (
 )
 from eombench.benchmarks.codegen import build
 from eombench.benchmarks.codegen.build import compiler
+from eombench.benchmarks.codegen.pinocchio_cpp import FLOATING_NOTE
 from eombench.benchmarks.harness.states import bytes_held_per_state
 from eombench.benchmarks.results.analysis import best_table, load_frame
 from eombench.benchmarks.results.schema import EVALUATION_FILENAME as FILENAME
@@ -125,6 +126,8 @@ def codegen_command(
             c = report["check"]
             console.print(f"check ({escape(c['how'])}) against Pinocchio at {c['states']} random states, "
                           f"relative tolerance {c['tol']:g}:")
+            if c.get("comparison"):
+                console.print(f"  {escape(c['comparison'])}")
             for failure in c["failures"] if not c["differences"] else []:
                 console.print(f"  [red]{escape(failure)}[/red]")
             for name, d in c["differences"].items():
@@ -149,8 +152,9 @@ def _check(generated, folder: Path, robot) -> dict:
     else:
         result = build.check(robot, build.python_evaluator(build.load_python(folder / f"{generated.prefix}.py")))
         how = "NumPy module"
+    floating = {"comparison": build.FLOATING_CHECK} if robot.floating else {}
     return {"how": how, "states": result.states, "tol": result.tol, "differences": result.differences,
-            "passed": result.passed, "failures": result.failures()}
+            "passed": result.passed, "failures": result.failures(), **floating}
 
 
 # ---------------------------------------------------------------------------
@@ -232,6 +236,8 @@ def print_evaluation(frame, console, path) -> None:
                 cells.append(f"{_fmt(r['batch_us'])} [{colour}]×{_fmt(ratio, '.2f')}[/{colour}]")
             t.add_row(method, backend, *cells)
         console.print(t)
+        if "floating" in frame and frame.loc[frame["robot"] == robot, "floating"].eq(True).any():
+            console.print(escape(FLOATING_NOTE))
         bad = frame[(frame["robot"] == robot) & (frame["status"] != "ok")]
         for _, r in bad.iterrows():
             console.print(f"[red]{escape(str(r['method']))} · {escape(str(r['backend']))}: {r['status']}: "
@@ -271,8 +277,10 @@ def evaluate_command(
     For each robot × method × backend: the code of the four functions, compiled with -O2 and with -O3 -march=native
     ($CC), checked against Pinocchio (relative 1e-12), timed one state at a time and over a batch of seeded states in
     a C loop; Pinocchio's rnea, crba, computeCoriolisMatrix and computeGeneralizedGravity on the same states, in C++
-    and from Python. Rows go to DIR/evaluation.jsonl (a rerun runs only missing cells). Exit 1 if a cell errs or its
-    code differs from Pinocchio.
+    and from Python. A floating robot: the code takes its Euler coordinates, Pinocchio its free flyer's (a
+    quaternion, nq = n + 1); values are compared through the velocity map, and each side is timed on its own
+    coordinates at the same states. Rows go to DIR/evaluation.jsonl (a rerun runs only missing cells). Exit 1 if a
+    cell errs or its code differs from Pinocchio.
     """
 
     folder = writable_folder(out, store=FILENAME)

@@ -9,6 +9,13 @@ its largest entry over the states (:func:`~eombench.benchmarks.harness.compare.r
 stacked values).  Not per state: where a state's ``q̇`` is small, ``C`` is small, and Pinocchio's own
 rounding in ``computeCoriolisMatrix`` is then 1e-12 of it (measured on the scara: 1.1e-12 against
 200-bit arithmetic at a state with max|C| = 5e-5, where the generated code was 1.9e-13 off).
+
+A floating robot's functions take its Euler coordinates; Pinocchio's free flyer has its own (a
+quaternion, the trunk's twist in its own axes), and the engine brings its values to the robot's
+through the velocity map ``T`` (:class:`~eombench.benchmarks.engines.base.ReferenceEngine`).  All four
+functions are compared, the Coriolis matrix entry by entry: the mapped ``Tᵀ (C_e T + M_e Ṫ)`` is the
+Christoffel matrix of the Euler coordinates (:mod:`.pinocchio_cpp` says why), not only a matrix with
+the same ``C q̇`` (:data:`FLOATING_CHECK`).
 """
 
 from __future__ import annotations
@@ -35,6 +42,11 @@ from eombench.errors import InputError
 CHECK_TOL = 1e-12
 CHECK_STATES = 20
 CHECK_SEED = 12
+
+FLOATING_CHECK = ("floating base: compared with Pinocchio's free flyer through the velocity map T (v = T q̇): "
+                  "τ, g = Tᵀ of Pinocchio's, M = Tᵀ M_e T, C = Tᵀ (C_e T + M_e Ṫ), the Christoffel C of the Euler "
+                  "coordinates")
+"""How :func:`check` compares a floating robot's functions (said by ``eombench codegen --check``)."""
 
 
 class CompileError(RuntimeError):
@@ -191,5 +203,6 @@ def python_evaluator(module):
     return lambda name, *inputs: getattr(module, name)(*inputs)
 
 
-__all__ = ["CHECK_TOL", "CheckResult", "CompileError", "Library", "cflags", "check", "check_reference",
-           "compile_shared", "compiler", "load_python", "pinocchio_values", "python_evaluator", "run_compiler", "write"]
+__all__ = ["CHECK_TOL", "FLOATING_CHECK", "CheckResult", "CompileError", "Library", "cflags", "check",
+           "check_reference", "compile_shared", "compiler", "load_python", "pinocchio_values", "python_evaluator",
+           "run_compiler", "write"]

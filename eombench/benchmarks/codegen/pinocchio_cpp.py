@@ -53,8 +53,8 @@ each function:
   timings and not subtracted from them.
 
 The states are ``std::vector<Eigen::VectorXd>`` built before any timing (in Python,
-one contiguous ``numpy`` array per state and quantity), in Pinocchio's coordinate
-order.  :func:`time_python` times the same calls through Pinocchio's Python bindings,
+one contiguous ``numpy`` array per state and quantity), in Pinocchio's coordinates
+(:func:`engine_states`).  :func:`time_python` times the same calls through Pinocchio's Python bindings,
 one call per state in a Python loop, with the same scheme (the garbage collector off,
 as :mod:`timeit` does); its ``loop_overhead_us`` is the loop around a Python function
 that does nothing.
@@ -63,6 +63,23 @@ The C++ outputs at the first states are checked against the Python engine
 (:class:`~eombench.benchmarks.engines.pinocchio_engine.PinocchioEngine`, in the robot's
 joint order), so that a number in a table is the time of a build that computes the
 right thing.
+
+A floating base.  Pinocchio holds a floating robot's free joint as one ``JointModelFreeFlyer``:
+its configuration has ``nq = n + 1`` entries (the trunk's position and unit quaternion
+``x, y, z, w``), its velocity ``nv = n`` (the trunk's linear and angular velocity, in the
+trunk's axes).  Each side is timed on its own coordinates: the generated code on the robot's
+``n`` Euler coordinates ``(q, q̇, q̈)``, Pinocchio's four algorithms on its own state at the
+same configuration and motion, ``q_e``, ``v = T q̇`` and ``a = T q̈ + Ṫ q̇`` (``T`` is the
+velocity map :func:`~eombench.robots.floating.velocity_map` on the free joint's rows, the
+engine's order elsewhere; for a fixed base ``T`` is that order's permutation and ``Ṫ = 0``).
+The values are compared through ``T``, as the engine brings them to the robot's coordinates
+(:class:`~eombench.benchmarks.engines.base.ReferenceEngine`): ``τ = Tᵀ τ_e``,
+``M = Tᵀ M_e T``, ``C = Tᵀ (C_e T + M_e Ṫ)``, ``g = Tᵀ g_e``.  The mapped ``C`` is the
+Christoffel matrix of the Euler coordinates itself, not only one with the same ``C q̇``:
+Pinocchio's ``C_e = Σ Jᵀ (I J̇ + B(v) J)`` over the bodies is a formula in the bodies'
+Jacobians, and ``J = J_e T`` gives ``Tᵀ (C_e T + M_e Ṫ)`` (measured against the Christoffel
+symbols of finite differences of ``M``: 1e-10, the differences' own error), so the generated
+``coriolis`` is compared with it entry by entry.  :data:`FLOATING_NOTE` says this in the rows.
 """
 
 from __future__ import annotations
@@ -79,10 +96,12 @@ import signal
 import subprocess
 import tempfile
 import time
+from dataclasses import dataclass
 
 import casadi
 import numpy as np
 
+from eombench.benchmarks.codegen.build import FLOATING_CHECK
 from eombench.benchmarks.codegen.timing import write_states
 from eombench.benchmarks.engines import get_engine
 from eombench.benchmarks.harness.compare import relative_difference
@@ -102,6 +121,11 @@ DEFINES = ("-DBOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", "-DBOOST_MPL_LIMIT_LIST_SI
            "-DBOOST_MPL_LIMIT_VECTOR_SIZE=30", "-DBOOST_FUSION_INVOKE_MAX_ARITY=12",
            "-DBOOST_FUSION_INVOKE_FUNCTION_OBJECT_MAX_ARITY=12")
 """The definitions Pinocchio's CMake targets require of a program that includes its headers."""
+
+FLOATING_NOTE = (f"{FLOATING_CHECK}; each side is timed on its own coordinates at the same states: the generated "
+                 "code on the n Euler coordinates, Pinocchio on its own q (nq = n + 1, a unit quaternion), v = T q̇ "
+                 "and a = T q̈ + Ṫ q̇")
+"""What the rows of a floating robot say about the comparison (the module docstring has the why)."""
 
 MATRICES = ("mass_matrix", "coriolis")
 """The functions whose output is an ``n × n`` matrix (the others give a vector of ``n``)."""
@@ -288,29 +312,77 @@ def build(*, timeout: float = 900.0, quiet: bool = True) -> tuple[str, float | N
     return target, seconds
 
 
-# -- states and orders --------------------------------------------------------------------------
+# -- states and coordinates --------------------------------------------------------------------
 
-def _states(engine, q, qd, qdd) -> list[np.ndarray]:
-    """``q, qd, qdd`` (robot order, shape (S, n)) as float arrays in Pinocchio's order."""
+@dataclass(frozen=True, eq=False)
+class EngineStates:
+    """States in Pinocchio's own coordinates, and the maps back to the robot's at the first ones.
+
+    Attributes
+    ----------
+    q : ndarray, shape (S, nq)
+        Configurations (a floating robot's: ``nq = n + 1``, the free flyer's position and unit quaternion
+        ``x, y, z, w`` among them).
+    v, a : ndarray, shape (S, nv)
+        Velocities ``v = T q̇`` and accelerations ``a = T q̈ + Ṫ q̇`` (``nv = n``).
+    T, dT : ndarray, shape (K, n, n)
+        ``T`` and ``Ṫ`` at the first ``K = min(S, OUTPUT_STATES)`` states: the outputs there are brought
+        to the robot's coordinates with them (:func:`_in_robot_coordinates`).
+    """
+
+    q: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    T: np.ndarray
+    dT: np.ndarray
+
+
+def engine_states(engine, q, qd, qdd) -> EngineStates:
+    """Pinocchio's states at ``q, qd, qdd`` (robot coordinates, shape (S, n)): the same configurations and
+    motions in its coordinates (module docstring).  For a fixed base, ``T`` is the permutation of the
+    engine's order (``v[index[k]] = q̇[k]``) and ``Ṫ = 0``; for a floating one the engine's own map
+    (:meth:`~eombench.benchmarks.engines.base.ReferenceEngine._floating_state`)."""
     arrays = [np.asarray(x, dtype=float) for x in (q, qd, qdd)]
     if any(x.ndim != 2 or x.shape != arrays[0].shape or x.shape[1] != engine.dof for x in arrays) \
             or arrays[0].shape[0] < 1:
         raise ValueError(f"q, qd and qdd must be arrays of shape (S, {engine.dof}) with S >= 1 (robot "
                          f"'{engine.robot.name}'); got {', '.join(str(x.shape) for x in arrays)}")
-    ordered = []
-    for x in arrays:
-        y = np.empty_like(x)
-        y[:, engine._engine_index] = x
-        ordered.append(y)
-    return ordered
+    q, qd, qdd = arrays
+    S, n = q.shape
+    K = min(S, OUTPUT_STATES)
+    if not engine.robot.floating:
+        ordered = []
+        for x in arrays:
+            y = np.empty_like(x)
+            y[:, engine._engine_index] = x
+            ordered.append(y)
+        T = np.zeros((n, n))
+        T[engine._engine_index, np.arange(n)] = 1.0
+        return EngineStates(*ordered, np.repeat(T[None], K, axis=0), np.zeros((K, n, n)))
+    configurations, velocities, accelerations, maps, rates = [], [], [], [], []
+    for k in range(S):
+        q_e, v, T, dT = engine._floating_state(q[k], qd[k])
+        configurations.append(q_e)
+        velocities.append(v)
+        accelerations.append(T @ qdd[k] + dT @ qd[k])          # the engine's acceleration v̇ = T q̈ + Ṫ q̇
+        if k < K:
+            maps.append(T)
+            rates.append(dT)
+    return EngineStates(np.array(configurations), np.array(velocities), np.array(accelerations), np.array(maps),
+                        np.array(rates))
 
 
-def _robot_order(engine, name: str, values: np.ndarray) -> np.ndarray:
-    """Outputs at several states, shape (K, n) or (K, n, n) in Pinocchio's order, in the robot's."""
-    index = engine._engine_index
-    if name in MATRICES:
-        return values[:, index][:, :, index]
-    return values[:, index]
+def _in_robot_coordinates(outputs: dict, states: EngineStates) -> dict:
+    """Pinocchio's outputs at the first states (its coordinates; shape (K, nv) or (K, nv, nv), ``M`` full) in the
+    robot's, as the engine maps them: ``τ = Tᵀ τ_e``, ``M = Tᵀ M_e T``, ``C = Tᵀ (C_e T + M_e Ṫ)``,
+    ``g = Tᵀ g_e`` (for a fixed base, ``T`` a permutation: the robot's order)."""
+    T, dT = states.T, states.dT
+    Tt = np.transpose(T, (0, 2, 1))
+    M = outputs["mass_matrix"]
+    return {"inverse_dynamics": np.einsum("kij,kj->ki", Tt, outputs["inverse_dynamics"]),
+            "mass_matrix": Tt @ M @ T,
+            "coriolis": Tt @ (outputs["coriolis"] @ T + M @ dT),
+            "gravity": np.einsum("kij,kj->ki", Tt, outputs["gravity"])}
 
 
 def _reference(engine, name: str, q, qd, qdd) -> np.ndarray:
@@ -353,7 +425,8 @@ def time_cpp(robot, q, qd, qdd, *, budget_s: float = 0.3) -> dict:
     robot : Robot
         The robot (a parametric one at its default values).
     q, qd, qdd : array_like, shape (S, n)
-        States in the robot's joint order.
+        States in the robot's coordinates (its joint order; a floating robot's Euler
+        coordinates), timed in Pinocchio's (:func:`engine_states`).
     budget_s : float
         Time budget of each function in each mode (batch, single).
 
@@ -363,9 +436,10 @@ def time_cpp(robot, q, qd, qdd, *, budget_s: float = 0.3) -> dict:
         ``functions``: per function (keys of :data:`FUNCTIONS`) ``batch_us``,
         ``batch_median_us``, ``single_us``, ``batch_states``, ``repeats`` (and the chunks
         of the single mode); ``loop_overhead_us``; ``outputs``: per function the values
-        at the first states, shape (K, n) or (K, n, n), robot order; ``check``: per
-        function the largest relative difference to the Python engine; ``build_s``;
-        ``pinocchio_version``, ``eigen_version`` and ``simd`` of the build.
+        at the first states, shape (K, n) or (K, n, n), in the robot's coordinates
+        (through ``T``, module docstring); ``check``: per function the largest relative
+        difference to the Python engine; ``nq`` and ``nv`` of Pinocchio's model;
+        ``build_s``; ``pinocchio_version``, ``eigen_version`` and ``simd`` of the build.
 
     Raises
     ------
@@ -376,18 +450,18 @@ def time_cpp(robot, q, qd, qdd, *, budget_s: float = 0.3) -> dict:
     """
 
     engine = get_engine("pinocchio")(robot)
-    ordered = _states(engine, q, qd, qdd)
+    states = engine_states(engine, q, qd, qdd)
     binary, build_s = build()
     with tempfile.TemporaryDirectory(prefix="eombench-pinocchio-") as folder:
-        model, states, result = (os.path.join(folder, name) for name in ("model.bin", "states.bin", "result.json"))
+        model, states_path, result = (os.path.join(folder, name) for name in ("model.bin", "states.bin", "result.json"))
         engine.model.saveToBinary(model)
-        write_states(states, *ordered)
-        command = [binary, model, states, repr(float(budget_s)), str(OUTPUT_STATES), result]
+        write_states(states_path, states.q, states.v, states.a)
+        command = [binary, model, states_path, repr(float(budget_s)), str(OUTPUT_STATES), result]
         try:
             done = subprocess.run(command, capture_output=True, text=True, timeout=RUN_TIMEOUT)
         except subprocess.TimeoutExpired:
             raise RuntimeError(f"the C++ Pinocchio program ran over {RUN_TIMEOUT:.0f} s on robot "
-                               f"'{engine.robot.name}' ({ordered[0].shape[0]} states); give fewer states") from None
+                               f"'{engine.robot.name}' ({states.q.shape[0]} states); give fewer states") from None
         if done.returncode != 0:
             how = (f"was killed by signal {signal.Signals(-done.returncode).name}" if done.returncode < 0
                    else f"exited with status {done.returncode}")
@@ -395,15 +469,17 @@ def time_cpp(robot, q, qd, qdd, *, budget_s: float = 0.3) -> dict:
                                f"{_last_error_line(done.stderr) or 'no message'}; remove it to rebuild")
         with open(result) as f:
             report = json.load(f)
-    outputs = {}
+    raw = {}
     for name, algorithm in FUNCTIONS.items():
         # flat and row-major, null for a non-finite entry (which the check then rejects)
         values = np.array(report["outputs"][algorithm], dtype=float)
         shape = (engine.dof, engine.dof) if name in MATRICES else (engine.dof,)
-        outputs[name] = _robot_order(engine, name, values.reshape(values.shape[0], *shape))
+        raw[name] = values.reshape(values.shape[0], *shape)
+    outputs = _in_robot_coordinates(raw, states)
     check = _check(engine, outputs, *(np.asarray(x, dtype=float) for x in (q, qd, qdd)))
     return {"functions": {name: report["functions"][algorithm] for name, algorithm in FUNCTIONS.items()},
-            "loop_overhead_us": report["loop_overhead_us"], "outputs": outputs, "check": check, "build_s": build_s,
+            "loop_overhead_us": report["loop_overhead_us"], "outputs": outputs, "check": check,
+            "nq": report["nq"], "nv": report["nv"], "build_s": build_s,
             "pinocchio_version": report["pinocchio_version"], "eigen_version": report["eigen_version"],
             "simd": report["simd"]}
 
@@ -457,18 +533,18 @@ def time_python(robot, q, qd, qdd, *, budget_s: float = 0.3) -> dict:
     """Time Pinocchio's four algorithms through its Python bindings on the states ``(q, qd, qdd)``.
 
     One call per state in a Python loop over prepared contiguous arrays (Pinocchio's
-    order), e.g. ``pin.rnea(model, data, q_k, v_k, a_k)``, with the scheme of the module
-    docstring.  Parameters and result as :func:`time_cpp`, without ``check`` (the outputs
-    come from the engine's own model), ``eigen_version`` and ``simd``; ``build_s`` is
-    ``None``.
+    coordinates, :func:`engine_states`), e.g. ``pin.rnea(model, data, q_k, v_k, a_k)``, with
+    the scheme of the module docstring.  Parameters and result as :func:`time_cpp`, without
+    ``check`` (the outputs come from the engine's own model), ``eigen_version`` and ``simd``;
+    ``build_s`` is ``None``.
     """
     import pinocchio as pin  # 0.1 s, only when the C++ program is built or timed
 
     engine = get_engine("pinocchio")(robot)
-    ordered = _states(engine, q, qd, qdd)
+    mapped = engine_states(engine, q, qd, qdd)
     model = engine.model
     data = model.createData()
-    states = [[np.ascontiguousarray(x[k]) for k in range(x.shape[0])] for x in ordered]
+    states = [[np.ascontiguousarray(x[k]) for k in range(x.shape[0])] for x in (mapped.q, mapped.v, mapped.a)]
     algorithms = {"rnea": (_pass_qva, pin.rnea), "crba": (_pass_q, pin.crba),
                   "computeCoriolisMatrix": (_pass_qv, pin.computeCoriolisMatrix),
                   "computeGeneralizedGravity": (_pass_q, pin.computeGeneralizedGravity)}
@@ -490,8 +566,8 @@ def time_python(robot, q, qd, qdd, *, budget_s: float = 0.3) -> dict:
            "coriolis": np.array([pin.computeCoriolisMatrix(model, data, x, v).copy() for x, v in zip(qs, vs)]),
            "gravity": np.array([pin.computeGeneralizedGravity(model, data, x).copy() for x in qs])}
     return {"functions": functions, "loop_overhead_us": overhead["batch_us"],
-            "outputs": {name: _robot_order(engine, name, values) for name, values in raw.items()},
-            "build_s": None, "pinocchio_version": pin.__version__}
+            "outputs": _in_robot_coordinates(raw, mapped), "nq": model.nq, "nv": model.nv, "build_s": None,
+            "pinocchio_version": pin.__version__}
 
 
 if __name__ == "__main__":          # build the C++ program once, ahead of the first evaluation

@@ -4,10 +4,12 @@
 //
 //     pinocchio_timing MODEL STATES BUDGET_S N_OUTPUTS [OUT_JSON]
 //
-// MODEL: a pinocchio::Model written by Model::saveToBinary; STATES: int64 S, int64 n, then q, qd,
-// qdd, each S*n float64, row-major, in Pinocchio's coordinate order.  Writes JSON to OUT_JSON (or
-// stdout): the timings of each function, the loop overhead and the outputs at the first N_OUTPUTS
-// states.  On an error: one line on stderr, exit status 2.
+// MODEL: a pinocchio::Model written by Model::saveToBinary; STATES: int64 S, int64 nv, then q
+// (S*nq float64, nq the model's: nv + 1 with a free flyer, whose configuration holds a quaternion),
+// v and a (S*nv float64 each), row-major, in Pinocchio's coordinates; the file's size is checked
+// against the model's nq.  Writes JSON to OUT_JSON (or stdout): the timings of each function, the
+// loop overhead and the outputs at the first N_OUTPUTS states.  On an error: one line on stderr,
+// exit status 2.
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/crba.hpp>
@@ -25,6 +27,7 @@
 #include <sstream>
 #include <stdexcept>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace
@@ -112,27 +115,34 @@ namespace
     return t;
   }
 
-  void read_states(const std::string & path, std::size_t n, Vectors & q, Vectors & v, Vectors & a)
+  void read_states(const std::string & path, std::size_t nq, std::size_t nv, Vectors & q, Vectors & v, Vectors & a)
   {
-    std::ifstream in(path, std::ios::binary);
+    std::ifstream in(path, std::ios::binary | std::ios::ate);
     if (!in)
       throw std::runtime_error("cannot open the state file " + path);
+    const std::streamoff bytes = in.tellg();
+    in.seekg(0);
     std::int64_t header[2];
     in.read(reinterpret_cast<char *>(header), sizeof header);
     if (!in || header[0] < 1 || header[1] < 1)
-      throw std::runtime_error("the state file " + path + " has no valid header (int64 S >= 1, int64 n >= 1)");
-    if (std::size_t(header[1]) != n)
+      throw std::runtime_error("the state file " + path + " has no valid header (int64 S >= 1, int64 nv >= 1)");
+    if (std::size_t(header[1]) != nv)
       throw std::runtime_error(
-        "the state file has n = " + std::to_string(header[1]) + ", the model nv = " + std::to_string(n));
+        "the state file has nv = " + std::to_string(header[1]) + ", the model nv = " + std::to_string(nv));
     const std::size_t S = std::size_t(header[0]);
-    for (Vectors * block : {&q, &v, &a})
+    const std::streamoff expected = std::streamoff(sizeof header + S * (nq + 2 * nv) * sizeof(double));
+    if (bytes != expected)
+      throw std::runtime_error("the state file " + path + " has " + std::to_string(bytes) + " bytes, not the "
+                               + std::to_string(expected) + " of S = " + std::to_string(S) + " states of q (nq = "
+                               + std::to_string(nq) + "), v and a (nv = " + std::to_string(nv) + ")");
+    for (auto [block, size] : {std::pair{&q, nq}, std::pair{&v, nv}, std::pair{&a, nv}})
     {
-      block->assign(S, Eigen::VectorXd(n));
+      block->assign(S, Eigen::VectorXd(size));
       for (Eigen::VectorXd & x : *block)
-        in.read(reinterpret_cast<char *>(x.data()), std::streamsize(n * sizeof(double)));
+        in.read(reinterpret_cast<char *>(x.data()), std::streamsize(size * sizeof(double)));
     }
     if (!in)
-      throw std::runtime_error("the state file " + path + " is shorter than 3*S*n doubles");
+      throw std::runtime_error("the state file " + path + " is shorter than S*(nq + 2*nv) doubles");
   }
 
   void write_number(std::ostream & out, double x)
@@ -186,13 +196,10 @@ int main(int argc, char ** argv)
   {
     pinocchio::Model model;
     model.loadFromBinary(argv[1]);
-    if (model.nq != model.nv)
-      throw std::runtime_error("the model has nq = " + std::to_string(model.nq) + " != nv = "
-                               + std::to_string(model.nv) + "; only one coordinate per joint is timed");
     pinocchio::Data data(model);
-    const std::size_t n = std::size_t(model.nv);
+    const std::size_t nq = std::size_t(model.nq), nv = std::size_t(model.nv);
     Vectors qs, vs, as;
-    read_states(argv[2], n, qs, vs, as);
+    read_states(argv[2], nq, nv, qs, vs, as);
     const std::size_t S = qs.size();
     const double budget_s = std::stod(argv[3]);
     const std::size_t n_outputs = std::min<std::size_t>(S, std::stoul(argv[4]));
@@ -240,7 +247,8 @@ int main(int argc, char ** argv)
     std::ostringstream out;
     out << "{\"pinocchio_version\":\"" << PINOCCHIO_VERSION << "\",\"eigen_version\":\""
         << EIGEN_WORLD_VERSION << '.' << EIGEN_MAJOR_VERSION << '.' << EIGEN_MINOR_VERSION
-        << "\",\"simd\":\"" << Eigen::SimdInstructionSetsInUse() << "\",\"S\":" << S << ",\"n\":" << n
+        << "\",\"simd\":\"" << Eigen::SimdInstructionSetsInUse() << "\",\"S\":" << S << ",\"nq\":" << nq
+        << ",\"nv\":" << nv
         << ",\"budget_s\":";
     write_number(out, budget_s);
     out << ",\"loop_overhead_us\":";

@@ -34,28 +34,32 @@ MAX_PASSES = 1000
 
 
 def write_states(path: str | os.PathLike, q, qd, qdd) -> None:
-    """Write states in the binary format the C++ programs read.
+    """Write states in the binary format the C and C++ timing programs read.
 
-    Little-endian: ``int64 S``, ``int64 n``, then ``q``, ``qd`` and ``qdd``, each ``S·n``
-    ``float64`` row-major (state ``k`` at ``[k·n, (k + 1)·n)``), in the order given.
+    Little-endian: ``int64 S``, ``int64 n``, then ``q`` (``S·nq`` ``float64``), ``qd`` and ``qdd``
+    (``S·n`` each), row-major (state ``k`` of ``q`` at ``[k·nq, (k + 1)·nq)``), in the order given.
+    ``n`` is the width of ``qd`` and ``qdd``; ``q``'s width ``nq`` is the reader's: ``n`` for the
+    generated code, Pinocchio's model's ``nq`` for its program (``n + 1`` for a floating base, whose
+    configuration holds a quaternion), which checks the file's size against it.
 
     Parameters
     ----------
     path : str
         The file to write.
-    q, qd, qdd : array_like, shape (S, n)
-        Positions, velocities and accelerations, one row per state.
+    q : array_like, shape (S, nq)
+        Positions (configurations), one row per state.
+    qd, qdd : array_like, shape (S, n)
+        Velocities and accelerations, one row per state.
     """
     arrays = [np.asarray(x, dtype=float) for x in (q, qd, qdd)]
-    shape = arrays[0].shape
-    if len(shape) != 2 or any(x.shape != shape for x in arrays):
-        raise ValueError(f"q, qd and qdd must be arrays of the same shape (S, n); got "
-                         f"{', '.join(str(x.shape) for x in arrays)}")
+    shape = arrays[1].shape
+    if len(shape) != 2 or arrays[2].shape != shape or arrays[0].ndim != 2 or arrays[0].shape[0] != shape[0]:
+        raise ValueError(f"qd and qdd must be arrays of the same shape (S, n), and q of shape (S, nq) with the same "
+                         f"S; got {', '.join(str(x.shape) for x in arrays)}")
     with open(path, "wb") as f:
         f.write(struct.pack("<qq", *shape))
         for x in arrays:
             f.write(np.ascontiguousarray(x, dtype="<f8").tobytes())
-
 
 
 @dataclass

@@ -22,6 +22,16 @@ C++ program (:mod:`~eombench.benchmarks.codegen.pinocchio_cpp`) and from Python.
 carries the Pinocchio C++ time of its function in the same run (``pinocchio_us``) and the ratio
 ``ratio = batch_us / pinocchio_us`` (below 1: the generated code is faster).
 
+A floating robot (:attr:`~eombench.robots.model.Robot.floating`): the generated functions take the
+robot's Euler coordinates (``n`` entries), Pinocchio's its free flyer's (``nq = n + 1``, a unit
+quaternion).  The check compares values through the velocity map ``T`` (Pinocchio's brought to the
+robot's coordinates, all four functions, ``C`` entry by entry: the mapped ``C`` is the Christoffel
+matrix of the Euler coordinates); the timing times each side's own function on its own coordinates
+at the same configurations and motions (:mod:`~eombench.benchmarks.codegen.pinocchio_cpp`).  Every
+row whose child reported it says ``floating`` (true or false); a floating robot's rows say how they
+compare in ``comparison`` (:data:`~eombench.benchmarks.codegen.pinocchio_cpp.FLOATING_NOTE`), and
+Pinocchio's rows carry its model's ``nq`` and ``nv``.
+
 Rows (``DIR/evaluation.jsonl``, the store of :mod:`~eombench.benchmarks.results.store`): one per
 ``(robot, method, backend, function, build)``, ``build`` ∈ ``O2``, ``O3-native``, ``numpy``; Pinocchio's
 rows have ``method`` ``pinocchio``, ``backend`` ``c++`` (build ``O3-native``) or ``python``.  A cell
@@ -38,6 +48,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
 from eombench.benchmarks.codegen import FUNCTIONS
+from eombench.benchmarks.codegen.pinocchio_cpp import FLOATING_NOTE
 from eombench.benchmarks.codegen.pinocchio_cpp import FUNCTIONS as PIN_NAMES
 from eombench.benchmarks.results.analysis import complete_cells, family_size
 from eombench.benchmarks.results.schema import (
@@ -58,6 +69,15 @@ def row_key(row: dict) -> tuple:
 
 def open_store(folder) -> Store:
     return Store(folder, EVALUATION_FILENAME, row_key)
+
+
+def floating_fields(floating: bool | None) -> dict:
+    """What a row says of a floating base: ``floating``, and for a floating robot how its values are compared and
+    its functions timed (``comparison``); nothing where the child did not say (it ended before it loaded the
+    robot)."""
+    if floating is None:
+        return {}
+    return {"floating": bool(floating), **({"comparison": FLOATING_NOTE} if floating else {})}
 
 
 @dataclass(frozen=True)
@@ -135,13 +155,14 @@ class EvalRunner:
                                               for b in PINOCCHIO_BACKENDS}
         for backend, measured in backends.items():
             base = self._base(robot, PINOCCHIO, backend, result.get("dof"))
-            base["pinocchio_version"] = result.get("pinocchio_version")
+            base.update(floating_fields(result.get("floating")), pinocchio_version=result.get("pinocchio_version"))
             if measured.get("status") != "ok":
                 rows.append({**base, "function": "*", "build": "*", "status": "error", "error": measured.get("error")})
                 continue
             for name in FUNCTIONS:
                 rows.append({**base, "function": name, "build": PINOCCHIO_BACKENDS[backend], "status": "ok",
-                             "pinocchio_function": PIN_NAMES[name], **measured["functions"][name],
+                             "pinocchio_function": PIN_NAMES[name], "nq": result.get("nq"), "nv": result.get("nv"),
+                             **measured["functions"][name],
                              "loop_overhead_us": measured.get("loop_overhead_us"),
                              "compile_s": measured.get("build_s")})
         rows = self._record(rows)
@@ -157,6 +178,7 @@ class EvalRunner:
                      "wall_s", "source_hash"):
             base[name] = result.get(name)
         base.update(result.get("environment") or {})
+        base.update(floating_fields(result.get("floating")))
         if result.get("status") != "ok" or not result.get("rows"):
             status = result.get("status") if result.get("status") not in (None, "ok") else "error"
             message = result.get("check") or result.get("error") or result.get("check_error") or "no timings"
@@ -235,4 +257,4 @@ class EvalRunner:
 # ---------------------------------------------------------------------------
 
 
-__all__ = ["EvalCell", "EvalPlan", "EvalRunner", "open_store", "row_key"]
+__all__ = ["EvalCell", "EvalPlan", "EvalRunner", "floating_fields", "open_store", "row_key"]

@@ -44,10 +44,12 @@ class _TimingLock:
 
 
 def run_pinocchio(spec: dict) -> dict:
-    """Pinocchio's four functions on the robot's states, in C++ and from Python (child process)."""
+    """Pinocchio's four functions on the robot's states, in C++ and from Python (child process); a floating
+    robot's in Pinocchio's own coordinates (``nq = n + 1``,
+    :func:`~eombench.benchmarks.codegen.pinocchio_cpp.engine_states`)."""
     robot = get_robot(spec["robot"]).numeric()
     q, qd, qdd = _states(robot, spec["states"])
-    out: dict = {"dof": robot.dof, "pinocchio_version": None, "backends": {}}
+    out: dict = {"dof": robot.dof, "floating": robot.floating, "pinocchio_version": None, "backends": {}}
     with _TimingLock(Path(spec["folder"])):
         for backend, timer in (("c++", pinocchio_cpp.time_cpp), ("python", pinocchio_cpp.time_python)):
             try:
@@ -56,6 +58,7 @@ def run_pinocchio(spec: dict) -> dict:
                 out["backends"][backend] = {"status": "error", "error": " ".join(str(error).split())}
                 continue
             out["pinocchio_version"] = result.get("pinocchio_version")
+            out["nq"], out["nv"] = result.get("nq"), result.get("nv")
             out["backends"][backend] = {"status": "ok", "functions": result["functions"],
                                         "loop_overhead_us": result.get("loop_overhead_us"),
                                         "build_s": result.get("build_s")}
@@ -67,7 +70,8 @@ def form_evaluation(spec: dict):
     robot = get_robot(spec["robot"]).numeric()
     formed = get_method(spec["method"]).form(robot, spec["backend"])
     terms = evaluation_terms(formed)
-    return robot, formed, terms, {"dof": robot.dof, "formation_s": formed.seconds, "terms_s": terms.seconds}
+    return robot, formed, terms, {"dof": robot.dof, "floating": robot.floating, "formation_s": formed.seconds,
+                                  "terms_s": terms.seconds}
 
 
 def check_and_time(spec: dict, robot, formed, terms) -> dict:
