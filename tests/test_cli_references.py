@@ -28,7 +28,7 @@ from eombench.robots.export import to_urdf
 
 runner = CliRunner()
 
-REPORT_KEYS = {"robot", "dof", "states", "seed", "tol", "engines", "pairs", "ok"}
+REPORT_KEYS = {"robot", "dof", "base", "states", "seed", "tol", "engines", "pairs", "ok"}
 PAIR_KEYS = {"a", "b", "max_rel_M", "max_rel_h", "max_rel_g"}
 ENGINE_NAMES = ("pinocchio", "mujoco", "pybullet", "drake")
 ENGINE_PAIRS = list(itertools.combinations(ENGINE_NAMES, 2))

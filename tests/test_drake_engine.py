@@ -121,7 +121,8 @@ def test_references_on_a_closed_chain_say_drake_has_no_constrained_dynamics():
 def test_a_urdf_drake_refuses_is_a_model_error_in_one_line(monkeypatch):
     import eombench.benchmarks.engines.drake_engine as drake_engine
 
-    monkeypatch.setattr(drake_engine, "urdf_for_drake", lambda urdf, root: urdf.replace("<robot ", "<robot><r "))
+    original = drake_engine.drake_urdf
+    monkeypatch.setattr(drake_engine, "drake_urdf", lambda robot: original(robot).replace("<robot ", "<robot><r "))
     with pytest.raises(ModelError) as refused:
         DrakeEngine(get_robot("chain:3"))
     message = str(refused.value)
@@ -151,7 +152,8 @@ def test_a_joint_drake_does_not_give_one_position_and_one_velocity_is_refused():
             '<inertia ixx="1" ixy="0" ixz="0" iyy="1" iyz="0" izz="1"/></inertial></link>'
             f'<joint name="{robot.joints[0].name}" type="planar"><parent link="base"/><child link="link1"/>'
             '<axis xyz="0 0 1"/></joint></robot>')
-    with pytest.raises(ModelError, match=r"chain:1:0: Drake's plant has 3 positions and 3 velocities for 1 joints"):
+    with pytest.raises(ModelError,
+                       match=r"chain:1:0: Drake's plant has 3 positions and 3 velocities for 1 coordinates"):
         coordinate_indices(robot, plant_from_urdf(urdf, "base", robot.gravity))
 
 

@@ -25,7 +25,7 @@ from handmade_robots import (
     spatial_chain,
 )
 
-from eombench.benchmarks.engines import CELL_ENGINES, ENGINES, ReferenceEngine, get_engine
+from eombench.benchmarks.engines import CELL_ENGINES, ENGINES, ReferenceEngine, engines_for, get_engine
 from eombench.benchmarks.engines.pybullet_engine import PyBulletEngine, pybullet
 from eombench.benchmarks.harness.compare import relative_difference
 from eombench.benchmarks.harness.references import evaluate_engines
@@ -49,8 +49,12 @@ def states_for(robot: Robot, seed: int = 0):
 
 
 def assert_engines_agree(robot: Robot, states) -> None:
-    results = evaluate_engines(robot, states, ENGINE_NAMES)
-    for a, b in itertools.combinations(ENGINE_NAMES, 2):
+    names, left_out = engines_for(robot, ENGINE_NAMES)
+    # every engine takes every robot, but PyBullet a floating one (its dynamics commands give the joints only)
+    assert left_out == ({"pybullet": left_out.get("pybullet", "")} if robot.floating else {}), left_out
+    assert not robot.floating or "floating base" in left_out["pybullet"]
+    results = evaluate_engines(robot, states, names)
+    for a, b in itertools.combinations(names, 2):
         for k, (result_a, result_b) in enumerate(zip(results[a], results[b])):
             for quantity in ("M", "h", "g"):
                 difference = relative_difference(getattr(result_a, quantity), getattr(result_b, quantity))
