@@ -2,8 +2,10 @@
 engines' own free joints through ``v = S(q) q̇``."""
 
 import math
+from pathlib import Path
 
 import numpy as np
+import pybullet_data
 import pytest
 
 from eombench.benchmarks.engines import get_engine
@@ -15,6 +17,7 @@ from eombench.robots.catalogue import get_robot
 from eombench.robots.dh import from_dh
 from eombench.robots.export import to_mjcf, to_urdf
 from eombench.robots.floating import PITCH_LIMIT, make_floating, trunk_pose, velocity_map
+from eombench.robots.mjcf import load_mjcf
 from eombench.robots.model import FREE_JOINT_PARTS, ModelError
 from eombench.robots.urdf import load_urdf
 
@@ -171,3 +174,27 @@ def test_refusals_are_one_line_and_say_what_to_do():
 
 def test_a_peer_that_forms_fixed_bases_only_is_not_applicable(walker):
     assert "base floats" in Urdf2casadi().applicable(walker, "tau")
+
+
+HUMANOID = Path(pybullet_data.getDataPath()) / "mjcf" / "humanoid.xml"
+"""MuJoCo's classic humanoid: two or three hinges in a body, anchors off the body origin."""
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_a_body_of_several_joints_is_exported_as_one_mujoco_body_and_mujoco_agrees(free):
+    xml = HUMANOID.read_text()
+    if free:
+        xml = xml.replace("<body name='torso' pos='0 0 1.4'>", "<body name='torso' pos='0 0 1.4'><freejoint/>")
+    robot = load_mjcf(xml)
+    assert any(link.mass == 0 for link in robot.links[7 if free else 1:])      # massless links between joints
+    exported = to_mjcf(robot)
+    assert exported.count("<body ") == sum(1 for link in robot.links[1:] if link.mass != 0)
+    back = load_mjcf(exported)
+    assert [j.name for j in back.joints] == [j.name for j in robot.joints]
+    pinocchio, mujoco = get_engine("pinocchio")(robot), get_engine("mujoco")(robot)
+    again = get_engine("pinocchio")(back)
+    for q, qd, _ in random_states(robot, 3, seed=4):
+        a, b, c = pinocchio.evaluate(q, qd), mujoco.evaluate(q, qd), again.evaluate(q, qd)
+        for other in (b, c):
+            assert max(relative_difference(a.M, other.M), relative_difference(a.h, other.h),
+                       relative_difference(a.g, other.g)) <= 1e-12

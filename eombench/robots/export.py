@@ -26,9 +26,20 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+
+import numpy as np
 
 from eombench.robots.constraints import JointCoupling, LoopClosure, Weld
-from eombench.robots.model import PRISMATIC, REVOLUTE, ModelError, Robot, quaternion_from_rotation, rpy_from_rotation
+from eombench.robots.model import (
+    PRISMATIC,
+    REVOLUTE,
+    Link,
+    ModelError,
+    Robot,
+    quaternion_from_rotation,
+    rpy_from_rotation,
+)
 
 
 def _f(x) -> str:
@@ -162,6 +173,104 @@ def to_urdf(robot: Robot, *, world: bool = True) -> str:
     return xml_text(root)
 
 
+@dataclass
+class MujocoBody:
+    """One MuJoCo body of the exported model: the links ``links`` (massless links between the joints of one
+    body, then the one with the mass), moved by ``joints`` — each ``(joint, axis, anchor)`` in the body's
+    frame, applied in order as MuJoCo applies several joints of one body (``mj_kinematics``) — placed by
+    ``pos``/``rotation`` in the parent body's frame.  ``offset`` ``X`` places the body frame in the last link's
+    frame (``B = F X``; the identity but after a second joint), so that the last link's centre of mass, inertia
+    and points are written as ``Xᐨ¹`` of them."""
+
+    parent: int | None            # the parent body's index in the plan, None for the world
+    pos: tuple
+    rotation: tuple
+    joints: list
+    links: list
+    free: bool = False
+    offset: tuple | None = None   # (R, t) of X, None for the identity
+
+
+def _is_between_joints(robot: Robot, link: int, children: dict, anchored: set) -> bool:
+    """A massless link with one joint below it and no constraint point on it: it and its child are one body."""
+    body = robot.links[link]
+    return (link > 0 and link not in free_joint_links(robot) and body.mass == 0 and len(children.get(link, ())) == 1
+            and all(x == 0 for row in body.inertia for x in row) and link not in anchored)
+
+
+def mujoco_bodies(robot: Robot) -> tuple[list[MujocoBody], dict[int, int]]:
+    """The MuJoCo bodies of the exported model (parents first) and the body of each link.
+
+    One body per moving link, but for a chain of massless links between joints (an MJCF body's several joints,
+    as :func:`~eombench.robots.mjcf.load_mjcf` reads them), which is one body with its joints in order: joint
+    ``i``'s origin ``O_i`` in the body frame is ``G_i = X_{i−1}⁻¹ O_i``, its anchor the translation of ``G_i``
+    and its axis ``R(G_i) u_i``, and then ``X_i = G_i⁻¹`` (``X_1 = I``).  A floating robot's trunk carries
+    MuJoCo's free joint.
+    """
+    children: dict[int, list] = {}
+    for joint in robot.joints:
+        children.setdefault(joint.parent, []).append(joint)
+    anchored = {getattr(c, name) for c in robot.constraints for name in ("body1", "body2") if hasattr(c, name)}
+    plan: list[MujocoBody] = []
+    body_of: dict[int, int] = {}
+    open_bodies: set[int] = set()            # links whose body takes the next joint
+    for joint in robot.joints:
+        if joint.child in free_joint_links(robot):
+            continue
+        free = robot.floating and joint.child == robot.base.trunk
+        parent = 0 if free else joint.parent
+        if parent in open_bodies:
+            body = plan[body_of[parent]]
+            R_x, t_x = (np.eye(3), np.zeros(3)) if body.offset is None else map(np.asarray, body.offset)
+            R_o, t_o = np.asarray(joint.origin_rotation, dtype=float), np.asarray(joint.origin_xyz, dtype=float)
+            R_g, t_g = R_x.T @ R_o, R_x.T @ (t_o - t_x)                          # G = X⁻¹ O
+            body.joints.append((joint, tuple(R_g @ np.asarray(joint.axis, dtype=float)), tuple(t_g)))
+            body.offset = (R_g.T, -R_g.T @ t_g)                                   # X = G⁻¹
+            body.links.append(joint.child)
+            open_bodies.discard(parent)
+            index = body_of[parent]
+        else:
+            pos, rotation = joint.origin_xyz, joint.origin_rotation
+            above = plan[body_of[parent]] if parent in body_of else None
+            if above is not None and above.offset is not None:                 # X_P⁻¹ O in the parent's frame
+                R_x, t_x = map(np.asarray, above.offset)
+                rotation = tuple(map(tuple, R_x.T @ np.asarray(rotation, dtype=float)))
+                pos = tuple(R_x.T @ (np.asarray(pos, dtype=float) - t_x))
+            plan.append(MujocoBody(body_of.get(parent), pos, rotation,
+                                   [] if free else [(joint, joint.axis, (0, 0, 0))], [joint.child], free=free))
+            index = len(plan) - 1
+        body_of[joint.child] = index
+        if _is_between_joints(robot, joint.child, children, anchored):
+            open_bodies.add(joint.child)
+    return plan, body_of
+
+
+def _in_body(body: MujocoBody, link: Link):
+    """The last link's centre of mass and inertia in the body's frame (``X⁻¹`` of them)."""
+    if body.offset is None:
+        return link.com, link.inertia
+    R_x, t_x = map(np.asarray, body.offset)
+    com = R_x.T @ (np.asarray(link.com, dtype=float) - t_x)
+    J = R_x.T @ np.asarray(link.inertia, dtype=float) @ R_x
+    return tuple(com), tuple(map(tuple, 0.5 * J + 0.5 * J.T))
+
+
+def _point_in_body(body: MujocoBody | None, point, rotation=None):
+    """A point (and frame rotation) of the body's last link, in the body's frame."""
+    if body is None or body.offset is None:
+        return point, rotation
+    R_x, t_x = map(np.asarray, body.offset)
+    moved = tuple(R_x.T @ (np.asarray(point, dtype=float) - t_x))
+    return moved, None if rotation is None else tuple(map(tuple, R_x.T @ np.asarray(rotation, dtype=float)))
+
+
+def massless_bodies(robot: Robot) -> list[str]:
+    """The links the exported MJCF makes massless moving bodies of (MuJoCo refuses them): a massless link that is
+    not between two joints of one body (it carries a constraint point, or several joints hang from it)."""
+    plan, _ = mujoco_bodies(robot)
+    return [robot.links[body.links[-1]].name for body in plan if robot.links[body.links[-1]].mass == 0]
+
+
 MJCF_MAX_COEFFICIENTS = 5
 """MuJoCo's ``<joint polycoef>`` holds five coefficients: couplings up to degree 4."""
 
@@ -192,28 +301,27 @@ def to_mjcf(robot: Robot, *, solref=None, solimp=None) -> str:
     ET.SubElement(mj, "compiler", angle="radian", inertiafromgeom="false", autolimits="false")
     ET.SubElement(mj, "option", gravity=_vec(robot.gravity), integrator="RK4")
     world = ET.SubElement(mj, "worldbody")
-    bodies = {0: world}
-    for joint in robot.joints:
-        if joint.child in free_joint_links(robot):
-            continue
-        link = robot.links[joint.child]
-        w, x, y, z = quaternion_from_rotation(joint.origin_rotation)
-        free = robot.floating and joint.child == robot.base.trunk
-        body = ET.SubElement(bodies[0 if free else joint.parent], "body", name=link.name, pos=_vec(joint.origin_xyz),
-                             quat=_vec((w, x, y, z)))
-        J = link.inertia
-        ET.SubElement(body, "inertial", pos=_vec(link.com), mass=_f(link.mass),
+    plan, body_of = mujoco_bodies(robot)
+    elements = []
+    for body in plan:
+        link = robot.links[body.links[-1]]
+        element = ET.SubElement(world if body.parent is None else elements[body.parent], "body", name=link.name,
+                                pos=_vec(body.pos), quat=_vec(quaternion_from_rotation(body.rotation)))
+        com, J = _in_body(body, link)
+        ET.SubElement(element, "inertial", pos=_vec(com), mass=_f(link.mass),
                       fullinertia=_vec((J[0][0], J[1][1], J[2][2], J[0][1], J[0][2], J[1][2])))
-        if free:                          # MuJoCo's free joint: position and quaternion of the trunk's frame
-            ET.SubElement(body, "freejoint", name=robot.base.name)
-        else:
-            kind = "hinge" if joint.type == REVOLUTE else "slide"
+        if body.free:                     # MuJoCo's free joint: position and quaternion of the trunk's frame
+            ET.SubElement(element, "freejoint", name=robot.base.name)
+        for joint, axis, anchor in body.joints:
             assert joint.type in (REVOLUTE, PRISMATIC)
-            ET.SubElement(body, "joint", name=joint.name, type=kind, axis=_vec(joint.axis), pos="0 0 0",
-                          damping="0", armature="0", frictionloss="0", limited="false")
-        bodies[joint.child] = body
+            ET.SubElement(element, "joint", name=joint.name, type="hinge" if joint.type == REVOLUTE else "slide",
+                          axis=_vec(axis), pos=_vec(anchor) if any(anchor) else "0 0 0", damping="0",
+                          armature="0", frictionloss="0", limited="false")
+        elements.append(element)
+    bodies = {0: world, **{link: elements[index] for link, index in body_of.items()}}
     if robot.constraints:
-        _write_equalities(robot, mj, bodies, solref, solimp)
+        _write_equalities(robot, mj, bodies, solref, solimp,
+                          {link: plan[index] for link, index in body_of.items()})
     return xml_text(mj)
 
 
@@ -238,26 +346,26 @@ def to_mjspec(robot: Robot, *, solref=None, solimp=None):
     spec.compiler.autolimits = False
     spec.option.gravity = [float(x) for x in robot.gravity]
     spec.option.integrator = mujoco.mjtIntegrator.mjINT_RK4
-    bodies = {0: spec.worldbody}
     kinds = {REVOLUTE: mujoco.mjtJoint.mjJNT_HINGE, PRISMATIC: mujoco.mjtJoint.mjJNT_SLIDE}
-    for joint in robot.joints:
-        if joint.child in free_joint_links(robot):
-            continue
-        link = robot.links[joint.child]
-        free = robot.floating and joint.child == robot.base.trunk
-        J = [[float(x) for x in row] for row in link.inertia]
-        body = bodies[0 if free else joint.parent].add_body(
-            name=link.name, pos=[float(x) for x in joint.origin_xyz],
-            quat=list(quaternion_from_rotation(joint.origin_rotation)), explicitinertial=True,
-            mass=float(link.mass), ipos=[float(x) for x in link.com],
+    plan, body_of = mujoco_bodies(robot)
+    elements = []
+    for body in plan:
+        link = robot.links[body.links[-1]]
+        com, inertia = _in_body(body, link)
+        J = [[float(x) for x in row] for row in inertia]
+        element = (spec.worldbody if body.parent is None else elements[body.parent]).add_body(
+            name=link.name, pos=[float(x) for x in body.pos],
+            quat=list(quaternion_from_rotation(body.rotation)), explicitinertial=True,
+            mass=float(link.mass), ipos=[float(x) for x in com],
             fullinertia=[J[0][0], J[1][1], J[2][2], J[0][1], J[0][2], J[1][2]])
-        if free:
-            body.add_freejoint(name=robot.base.name)
-        else:
-            body.add_joint(name=joint.name, type=kinds[joint.type], axis=[float(x) for x in joint.axis],
-                           pos=[0, 0, 0], damping=0, armature=0, frictionloss=0,
-                           limited=mujoco.mjtLimited.mjLIMITED_FALSE)
-        bodies[joint.child] = body
+        if body.free:
+            element.add_freejoint(name=robot.base.name)
+        for joint, axis, anchor in body.joints:
+            element.add_joint(name=joint.name, type=kinds[joint.type], axis=[float(x) for x in axis],
+                              pos=[float(x) for x in anchor], damping=0, armature=0, frictionloss=0,
+                              limited=mujoco.mjtLimited.mjLIMITED_FALSE)
+        elements.append(element)
+    bodies = {0: spec.worldbody, **{link: elements[index] for link, index in body_of.items()}}
 
     solver = {}
     if solref is not None:
@@ -267,6 +375,7 @@ def to_mjspec(robot: Robot, *, solref=None, solimp=None):
         solver["solimp"] = [float(x) for x in solimp] + default[len(tuple(solimp)):]
 
     def site(name: str, link: int, point, rotation=None) -> str:
+        point, rotation = _point_in_body(plan[body_of[link]] if link in body_of else None, point, rotation)
         attributes = {"name": name, "pos": [float(x) for x in point]}
         if rotation is not None:
             attributes["quat"] = list(quaternion_from_rotation(rotation))
@@ -309,7 +418,7 @@ def _coupling_coefficients(robot: Robot, c) -> list[float]:
     return [float(x) for x in c.coefficients] + [0.0] * (MJCF_MAX_COEFFICIENTS - len(c.coefficients))
 
 
-def _write_equalities(robot: Robot, mj: ET.Element, bodies: dict, solref, solimp) -> None:
+def _write_equalities(robot: Robot, mj: ET.Element, bodies: dict, solref, solimp, planned: dict) -> None:
 
     equality = ET.SubElement(mj, "equality")
     solver = {}
@@ -319,6 +428,7 @@ def _write_equalities(robot: Robot, mj: ET.Element, bodies: dict, solref, solimp
         solver["solimp"] = _vec(solimp)
 
     def site(name: str, link: int, point, rotation=None) -> str:
+        point, rotation = _point_in_body(planned.get(link), point, rotation)
         attributes = {"name": name, "pos": _vec(point)}
         if rotation is not None:
             attributes["quat"] = _vec(quaternion_from_rotation(rotation))

@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 
 from eombench.benchmarks.engines.base import ReferenceEngine
-from eombench.robots.export import MUJOCO_XML_MAX_BODY_DEPTH, body_depth, free_joint_links, to_mjcf, to_mjspec
+from eombench.robots.export import MUJOCO_XML_MAX_BODY_DEPTH, body_depth, massless_bodies, to_mjcf, to_mjspec
 from eombench.robots.floating import BODY, WORLD, quaternion_wxyz
 from eombench.robots.model import ModelError, Robot
 
@@ -103,15 +103,13 @@ class MujocoEngine(ReferenceEngine):
 
     @classmethod
     def limit_exceeded(cls, robot: Robot) -> str | None:
-        """A robot with massless links between joints of one body (an MJCF body with several joints): the MJCF
-        exporter writes one joint per body, and MuJoCo refuses a moving body without mass."""
-        free = set(free_joint_links(robot))
-        massless = [link.name for k, link in enumerate(robot.links[1:], start=1) if k not in free and link.mass == 0]
+        """A robot whose exported MJCF would have a moving body without mass (a massless link that is not
+        between two joints of one body): MuJoCo refuses it."""
+        massless = massless_bodies(robot)
         if not massless:
             return None
-        return (f"mujoco cannot take the exported model: link '{massless[0]}' is a massless link between two "
-                "joints of one body, which the MJCF exporter writes as a body of its own, and MuJoCo refuses a "
-                "moving body without mass (\"mass and inertia of moving bodies must be larger than mjMINVAL\")")
+        return (f"mujoco cannot take the exported model: link '{massless[0]}' would be a moving body without mass, "
+                "which MuJoCo refuses (\"mass and inertia of moving bodies must be larger than mjMINVAL\")")
 
     def _free_joint(self, robot: Robot) -> list[int]:
         try:
