@@ -15,8 +15,12 @@ coordinate    joint        meaning
 
 so that the trunk's rotation is ``R = Rz(ψ) Ry(θ) Rx(φ)`` (Z–Y–X Euler angles), with five massless links between
 the six joints.  Every method forms (10.9) for it without a line of its own; the massless links add nothing to
-``a``, ``Γ`` or ``Q``.  Why six joints and not a joint kind of its own: the operation counts of both on ``solo12``
-are in the README.
+``a``, ``Γ`` or ``Q``.  Why six joints and not a joint kind of its own: the six joints are exactly the handout's
+chain (one coordinate, one axis ``e_α`` or slide per body), so every method's ``T_α(i)``, ``Ω_α(i)`` and
+recursions hold as they are, and a new method needs to know nothing of floating bases; what the massless links
+cost the recursive methods is the passing of the trunk's motion and wrench through five frames at one point
+(single-axis rotations, which the backends' folding of the zero masses and offsets leaves small).  A joint kind
+of its own was not built to compare with.
 
 The singularity.  At ``θ = ±π/2`` yaw and roll turn about one axis: the velocity map :func:`velocity_map` loses
 rank and the metric tensor ``a`` is singular there.  The form holds everywhere else; checks draw the pitch within
