@@ -61,6 +61,11 @@ def _mat(m) -> tuple[tuple[float, float, float], ...]:
     return tuple(_vec(row) for row in m)
 
 
+BASE_BODY = Link("base", 10.0, (0.0, 0.0, 0.0), ((0.3, 0.0, 0.0), (0.0, 0.4, 0.0), (0.0, 0.0, 0.5)))
+"""The chain's base: a 10 kg body, drawn from no random number, so that every chain is what it was.  A fixed base's
+mass properties enter no term of (10.9); ``chain:N+floating`` sets this body free."""
+
+
 @functools.lru_cache(maxsize=64)
 def random_chain(dof: int, seed: int = 0) -> Robot:
     """A random spatial serial chain with ``dof`` joints, the same for the same seed.
@@ -93,7 +98,7 @@ def random_chain(dof: int, seed: int = 0) -> Robot:
         raise ModelError(f"the seed of a random chain must be a non-negative integer, not {seed!r}", source="chain")
     dof, seed = int(dof), int(seed)
     rng = np.random.default_rng(seed)
-    links = [Link("base")]
+    links = [BASE_BODY]
     joints = []
     for k in range(dof):
         # Fixed draw order and count per joint (see the module docstring).
