@@ -457,6 +457,13 @@ class Robot:
             return x
 
         exact = self.map_scalars(to_exact)
+        # Exactly symmetric inertias: a tensor rotated or moved in floats (R J Rᵀ, Steiner's theorem on merged links)
+        # is symmetric to rounding only, and its exact rationals would break the symmetry of a exactly.
+        links = tuple(replace(link, inertia=tuple(tuple((link.inertia[i][j] + link.inertia[j][i]) / 2 for j in range(3))
+                                                  for i in range(3)))
+                      if any(link.inertia[i][j] != link.inertia[j][i] for i in range(3) for j in range(i)) else link
+                      for link in exact.links)
+        exact = replace(exact, links=links)
         joints = tuple(replace(j, origin_rotation=exact_rotation(j.origin_rotation), axis=exact_unit_vector(j.axis))
                        for j in exact.joints)
         constraints = tuple(replace(c, rotation1=exact_rotation(c.rotation1), rotation2=exact_rotation(c.rotation2))
