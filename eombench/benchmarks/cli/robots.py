@@ -43,6 +43,8 @@ def robots_command(json_output: JsonOption = False) -> None:
                   caption="* parametric: symbolic masses and lengths, with default values for the engines\n"
                           "DoF: coordinates of the tree; mobility: fewer where constraints tie them (closed chains, "
                           "coupled joints)\n"
+                          "free: a floating base, its free joint's six coordinates (x y z yaw pitch roll) first; "
+                          "any robot followed by '+floating' is set free\n"
                           "families: the number of joints is a parameter of the spec")
     table.add_column("name", style="bold", no_wrap=True)
     table.add_column("DoF", justify="right", no_wrap=True)
@@ -52,7 +54,7 @@ def robots_command(json_output: JsonOption = False) -> None:
     for robot in catalogue["robots"]:
         name = robot["name"] + (" *" if robot.get("parametric") else "")
         cells = (name, robot.get("dof", "-"), robot.get("mobility", robot.get("dof", "-")),
-                 robot.get("joint_types", ""),
+                 _joints(robot.get("joint_types", ""), robot.get("base") == "floating"),
                  robot.get("source", ""))
         table.add_row(*(escape(str(cell)) for cell in cells))
     families = catalogue.get("families", [])
@@ -134,6 +136,23 @@ def _print_constrained_references(console, c: dict) -> None:
         console.print(f"  {name}: {escape(how)}")
     for name, why in c["unsupported"].items():
         console.print(f"  {name}: not applicable ({escape(why)})")
+
+
+def _joints(joint_types: str, floating: bool, longest: int = 12) -> str:
+    """Joint types as written (``RRPRRR``), or in runs (``3P 33R``) where they are longer than ``longest``; a
+    floating robot's free joint (its first six) as ``free``."""
+    if floating:
+        rest = joint_types[6:]
+        return "free" + (f" + {_joints(rest, False, longest)}" if rest else "")
+    if len(joint_types) <= longest:
+        return joint_types
+    runs = [[joint_types[0], 0]]
+    for kind in joint_types:
+        if kind == runs[-1][0]:
+            runs[-1][1] += 1
+        else:
+            runs.append([kind, 1])
+    return " ".join(f"{count}{kind}" for kind, count in runs)
 
 
 def _print_references(report: dict, problems: list[str]) -> None:
