@@ -198,3 +198,33 @@ def test_a_body_of_several_joints_is_exported_as_one_mujoco_body_and_mujoco_agre
         for other in (b, c):
             assert max(relative_difference(a.M, other.M), relative_difference(a.h, other.h),
                        relative_difference(a.g, other.g)) <= 1e-12
+
+
+STANDING = """
+<mujoco model="standing">
+  <worldbody>
+    <body name="trunk" pos="0 0 1">
+      <freejoint name="float"/>
+      <inertial pos="0.02 -0.01 0.05" quat="0.8 0.2 -0.1 0.4" mass="4" diaginertia="0.3 0.2 0.15"/>
+      <body name="thigh" pos="0 0.1 -0.1"><joint name="hip" axis="0 1 0" pos="0 0 0.05"/>
+        <inertial pos="0 0 -0.2" mass="1" diaginertia="0.02 0.02 0.005"/>
+        <body name="shin" pos="0 0 -0.4"><joint name="knee" axis="0 1 0.2"/>
+          <inertial pos="0 0 -0.2" mass="0.8" diaginertia="0.015 0.015 0.004"/></body></body>
+      <body name="arm" pos="0 -0.1 0.2"><joint name="shoulder" axis="1 0 0"/>
+        <inertial pos="0 0 -0.2" mass="0.5" diaginertia="0.01 0.01 0.002"/></body>
+    </body>
+  </worldbody>
+  <equality><weld name="foot" body1="shin" body2="world"/></equality>
+</mujoco>"""
+
+
+def test_a_floating_robot_standing_on_a_welded_foot_is_form_10_40_and_agrees_with_pinocchio():
+    robot = load_mjcf(STANDING)
+    assert robot.floating and robot.dof == 9 and robot.mobility == 3
+    report = verify(robot, ["newton_euler", "crba"], states=3, exact_states=2, timeout=600)
+    assert failures(report) == [], "\n".join(failures(report))
+    constrained = report["constrained"]
+    pinocchio = [row for row in constrained["engines"] if row["engine"] == "pinocchio"]
+    assert {row["method"] for row in pinocchio} == {"newton_euler", "crba"}
+    assert all(row["status"] == "ok" and row["ok"] and row["qdd"] <= 1e-9 and row["lam"] <= 1e-9 for row in pinocchio)
+    assert report["ok"] is True and constrained["ok"] is True
