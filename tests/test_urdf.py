@@ -233,7 +233,10 @@ REFUSALS = {
     "no links": ('<robot name="r"/>', "<robot>", "has no <link>"),
     "no moving joint": (VALID.replace('type="revolute"', 'type="fixed"').replace('type="continuous"', 'type="fixed"')
                         .replace('type="prismatic"', 'type="fixed"'), None, "no moving joint"),
-    "moving link without inertial": (mutate(L1_INERTIAL, ""), "link 'l1'", "has no <inertial>"),
+    "moving link without inertial": (mutate("""<inertial>
+      <mass value="0.5"/>
+      <inertia ixx="0.001" ixy="0" ixz="0" iyy="0.001" iyz="0" izz="0.0015"/>
+    </inertial>""", ""), "link 'l3'", "has no <inertial>"),
     "mass missing": (mutate('<mass value="2"/>', ""), "link 'l1'", "no <mass>"),
     "mass value missing": (mutate('<mass value="2"/>', "<mass/>"), "link 'l1'", "no value attribute"),
     "mass not a number": (mutate('<mass value="2"/>', '<mass value="heavy"/>'), "link 'l1'",
@@ -295,6 +298,13 @@ REFUSALS = {
     "unknown fixed joint": (VALID, "fixed=", "no joint named 'finger'"),
     "empty text": ("", None, "is empty"),
 }
+
+
+def test_a_link_without_inertial_between_two_joints_is_a_massless_link_of_them():
+    """Like the hips of example-robot-data's human model (a ball joint as three revolute joints): no mass, and the
+    joint below it moves the mass; a leaf without <inertial> is refused (above)."""
+    robot = load_urdf(mutate(L1_INERTIAL, ""))
+    assert robot.links[1].name == "l1" and robot.links[1].mass == 0 and robot.dof == 3
 
 
 @pytest.mark.parametrize("case", REFUSALS)

@@ -171,8 +171,9 @@ def load_urdf(source: str | os.PathLike, *, name: str | None = None, fixed: Iter
     merged_links, merged_joints = merge_fixed_joints(ordered, joints)
 
     members = _merged_members(root_link, specs)
+    carriers = {joint.parent for joint in merged_joints}
     for k, link in enumerate(merged_links):
-        reader.check_body(link, members[link.name], inertial_given, moving=k > 0)
+        reader.check_body(link, members[link.name], inertial_given, moving=k > 0, carrier=k in carriers)
     for joint in merged_joints:
         if not _finite(*joint.origin_xyz):
             raise reader.error(f"joint '{joint.name}'", "placement overflows double precision after merging "
@@ -507,9 +508,14 @@ class _URDFReader:
                          "and trees: remove one joint of the loop")
 
     # -- merged bodies -----------------------------------------------------
-    def check_body(self, link: Link, members: list[str], inertial_given: set[str], *, moving: bool) -> None:
+    def check_body(self, link: Link, members: list[str], inertial_given: set[str], *, moving: bool,
+                   carrier: bool = False) -> None:
         """A body (a link and the links fixed to it) needs finite mass properties,
-        and physical ones if it moves (the base's are never used)."""
+        and physical ones if it moves (the base's are never used) — but for a massless link between two joints
+        (no mass, no inertia, a moving joint below it: a ball or universal joint written as revolute joints,
+        as the human model of example-robot-data writes its hips and shoulders)."""
+        if moving and carrier and link.mass == 0 and all(x == 0 for row in link.inertia for x in row):
+            return
         element = f"link '{link.name}'"
         fixed = members[1:]
         if fixed:
