@@ -127,7 +127,7 @@ def test_a_wrong_free_joint_convention_would_be_caught(robot, library):
     T = np.eye(robot.dof)
     T[:6, :6] = S6
     engine = PinocchioEngine(robot)
-    q_e, _, _, _ = engine._floating_state(q, qd)
+    q_e, _, _, _ = engine.floating_state(q, qd)
     M = engine._mass_matrix(q_e)
     assert relative_difference(library("mass_matrix", q), T.T @ M @ T) > 1e-3
 
@@ -165,7 +165,7 @@ def test_pinocchio_states_are_its_own_coordinates(robot):
         x, y, z, w = quaternion
         np.testing.assert_allclose(pin.Quaternion(w, x, y, z).toRotationMatrix(), trunk_pose(q[k])[1], atol=1e-14)
         np.testing.assert_allclose(states.q[k, start:start + 3], q[k, :3], atol=0)
-        _, v, T, dT = engine._floating_state(q[k], qd[k])
+        _, v, T, dT = engine.floating_state(q[k], qd[k])
         np.testing.assert_allclose(states.v[k], T @ qd[k], atol=1e-15)
         np.testing.assert_allclose(states.a[k], T @ qdd[k] + dT @ qd[k], atol=1e-14)
         assert np.max(np.abs(dT)) > 0                     # the acceleration does carry Ṫ q̇

@@ -341,7 +341,7 @@ def engine_states(engine, q, qd, qdd) -> EngineStates:
     """Pinocchio's states at ``q, qd, qdd`` (robot coordinates, shape (S, n)): the same configurations and
     motions in its coordinates (module docstring).  For a fixed base, ``T`` is the permutation of the
     engine's order (``v[index[k]] = q̇[k]``) and ``Ṫ = 0``; for a floating one the engine's own map
-    (:meth:`~eombench.benchmarks.engines.base.ReferenceEngine._floating_state`)."""
+    (:meth:`~eombench.benchmarks.engines.base.ReferenceEngine.floating_state`)."""
     arrays = [np.asarray(x, dtype=float) for x in (q, qd, qdd)]
     if any(x.ndim != 2 or x.shape != arrays[0].shape or x.shape[1] != engine.dof for x in arrays) \
             or arrays[0].shape[0] < 1:
@@ -361,7 +361,7 @@ def engine_states(engine, q, qd, qdd) -> EngineStates:
         return EngineStates(*ordered, np.repeat(T[None], K, axis=0), np.zeros((K, n, n)))
     configurations, velocities, accelerations, maps, rates = [], [], [], [], []
     for k in range(S):
-        q_e, v, T, dT = engine._floating_state(q[k], qd[k])
+        q_e, v, T, dT = engine.floating_state(q[k], qd[k])
         configurations.append(q_e)
         velocities.append(v)
         accelerations.append(T @ qdd[k] + dT @ qd[k])          # the engine's acceleration v̇ = T q̈ + Ṫ q̇

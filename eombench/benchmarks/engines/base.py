@@ -207,21 +207,21 @@ class ReferenceEngine(abc.ABC):
     def mass_matrix(self, q) -> np.ndarray:
         """The mass matrix ``M(q)`` (metric tensor ``a_αγ``, (10.8)), shape ``(n, n)``, symmetric."""
         if self.robot.floating:
-            q_e, _, T, _ = self._floating_state(q, None)
+            q_e, _, T, _ = self.floating_state(q, None)
             return T.T @ self._mass_matrix(q_e) @ T
         return self._to_robot_order(self._mass_matrix(self._to_engine_order(q, "q")))
 
     def velocity_term(self, q, qd) -> np.ndarray:
         """``C(q, q̇) q̇``: the velocity-product part of (10.9), gravity excluded, shape ``(n,)``."""
         if self.robot.floating:                # Tᵀ (M_e Ṫ q̇ + C_e v): the engine's terms at v = T q̇
-            q_e, v, T, dT = self._floating_state(q, qd)
+            q_e, v, T, dT = self.floating_state(q, qd)
             return T.T @ (self._mass_matrix(q_e) @ (dT @ np.asarray(qd, dtype=float)) + self._velocity_term(q_e, v))
         return self._to_robot_order(self._velocity_term(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd")))
 
     def gravity_term(self, q) -> np.ndarray:
         """``g(q)``: the generalized force of gravity moved to the left side of (10.9), shape ``(n,)``."""
         if self.robot.floating:
-            q_e, _, T, _ = self._floating_state(q, None)
+            q_e, _, T, _ = self.floating_state(q, None)
             return T.T @ self._gravity_term(q_e)
         return self._to_robot_order(self._gravity_term(self._to_engine_order(q, "q")))
 
@@ -233,13 +233,13 @@ class ReferenceEngine(abc.ABC):
         coordinates as ``Tᵀ (C_e T + M_e Ṫ)``: the same ``C q̇`` and skew-symmetry, but not necessarily the
         Christoffel matrix of the Euler coordinates (such ``C`` differ by a skew ``D`` with ``D q̇ = 0``)."""
         if self.robot.floating:
-            q_e, v, T, dT = self._floating_state(q, qd)
+            q_e, v, T, dT = self.floating_state(q, qd)
             C = self._coriolis_matrix(q_e, v)
             return None if C is None else T.T @ (C @ T + self._mass_matrix(q_e) @ dT)
         C = self._coriolis_matrix(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"))
         return None if C is None else self._to_robot_order(C)
 
-    def _floating_state(self, q, qd):
+    def floating_state(self, q, qd):
         """A floating robot's state in the engine: its configuration ``q_e``, velocity ``v = T q̇`` and the
         velocity map ``T`` (``nv × n``: the free joint's ``S`` (:func:`~eombench.robots.floating.velocity_map`)
         on its six rows, the joints' order elsewhere) and ``Ṫ`` (along ``q̇``; zero without ``qd``)."""
@@ -268,7 +268,7 @@ class ReferenceEngine(abc.ABC):
         A floating robot's are brought from the engine's free joint: the engine is driven by ``τ_e`` with
         ``Tᵀ τ_e = τ``, its acceleration ``v̇ = T q̈ + Ṫ q̇`` gives ``q̈``, its reaction ``Q_e`` gives ``Tᵀ Q_e``."""
         if self.robot.floating:
-            q_e, v, T, dT = self._floating_state(q, qd)
+            q_e, v, T, dT = self.floating_state(q, qd)
             vdot, reaction, how = self._constrained_dynamics(q_e, v, np.linalg.solve(T.T, self._checked(tau, "tau")))
             qdd = np.linalg.solve(T, vdot - dT @ self._checked(qd, "qd"))
             return ConstrainedResult(qdd, T.T @ reaction, how)

@@ -124,7 +124,7 @@ class PinocchioEngine(ReferenceEngine):
         """``τ = M q̈ + C q̇ + g`` by ``pin.rnea`` (robot order); for a floating robot ``Tᵀ rnea(q_e, T q̇,
         T q̈ + Ṫ q̇)``."""
         if self.robot.floating:
-            q_e, v, T, dT = self._floating_state(q, qd)
+            q_e, v, T, dT = self.floating_state(q, qd)
             a = T @ self._checked(qdd, "qdd") + dT @ self._checked(qd, "qd")
             return T.T @ pin.rnea(self.model, self.data, q_e, v, a)
         tau = pin.rnea(self.model, self.data, self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"),
