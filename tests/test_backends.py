@@ -174,3 +174,17 @@ def test_derive_prints_the_canonical_form_formed_on_another_backend(backend):
     refused = CliRunner().invoke(app, ["derive", "planar_2r", "--method", "newton_euler", "--backend", backend,
                                        "--simplify"])
     assert refused.exit_code == 2 and f"the {backend} backend cannot simplify" in refused.output
+
+
+@pytest.mark.parametrize("name", BACKENDS)
+def test_a_float_of_integer_value_is_folded_like_the_integer(name):
+    """A URDF writes its axes and rotations in floats: ``1.0·x`` must be ``x`` and ``0.0·x`` zero on every
+    backend (sympy and SymEngine keep a float factor ``1.0`` as a node of its own), other floats stay."""
+    b = get_backend(name)
+    x, y = b.symbols("x", 2)
+    assert b.count_ops([b.constant(1.0) * x + b.constant(0.0) * y])[1] == 0
+    assert b.count_ops([b.constant(-1.0) * x + y])[1] == 1
+    assert b.count_ops([b.constant(0.5) * x])[1] == 1
+    c = b.cos(x)
+    assert b.count_ops([c + (1 - c) * b.constant(1.0)]) == b.count_ops([c + (1 - c) * b.constant(1)])
+

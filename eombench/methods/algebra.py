@@ -54,7 +54,8 @@ class Backend(abc.ABC):
 
     @abc.abstractmethod
     def constant(self, value) -> Scalar:
-        """A robot parameter (Python number or sympy expression) as a backend scalar."""
+        """A robot parameter (Python number or sympy expression) as a backend scalar; a float with an integer
+        value is that integer (:func:`whole`)."""
 
     @abc.abstractmethod
     def sin(self, x: Scalar) -> Scalar: ...
@@ -125,6 +126,18 @@ class Backend(abc.ABC):
 # ---------------------------------------------------------------------------
 # 3-D vectors and matrices over backend scalars
 # ---------------------------------------------------------------------------
+
+
+def whole(value):
+    """``value``, or the integer it equals when it is a float of integer value (``1.0`` → ``1``, ``-0.0`` → ``0``).
+
+    The number is the same; what changes is that every backend folds ``1·x``, ``0·x`` and ``c + (1 − c)``
+    for it as it does for a file written with integers.  A URDF's axes and identity rotations are floats, and
+    sympy and SymEngine keep a float factor ``1.0`` (``1.0*x`` is another node than ``x``, so it costs a
+    multiplication and breaks the sharing of ``x``): on solo12 it was 12 % of Newton–Euler's τ after CSE on
+    SymEngine and sympy, and 23 % of the composite rigid bodies'.  CasADi folds ``1.0`` itself.
+    """
+    return int(value) if isinstance(value, float) and value.is_integer() else value
 
 
 class Vec:

@@ -13,7 +13,7 @@ from sympy.core.parameters import distribute
 
 from eombench.graph import casadi_reader, symengine_reader, sympy_reader
 from eombench.graph.dag import map_shared
-from eombench.methods.algebra import Backend, BackendLimitation
+from eombench.methods.algebra import Backend, BackendLimitation, whole
 
 
 class SympyBackend(Backend):
@@ -26,7 +26,7 @@ class SympyBackend(Backend):
         return list(sp.symbols(f"{prefix}1:{n + 1}", real=True)) if n else []
 
     def constant(self, value):
-        return sp.sympify(value)
+        return sp.sympify(whole(value))
 
     def sin(self, x):
         return sp.sin(x)
@@ -134,6 +134,7 @@ class SymEngineBackend(Backend):
         return [self._se.Symbol(f"{prefix}{k}") for k in range(1, n + 1)]
 
     def constant(self, value):
+        value = whole(value)
         key = (type(value), value)
         found = self._constants.get(key)
         if found is None:
@@ -192,6 +193,7 @@ class CasadiBackend(Backend):
         return [self._symbol(f"{prefix}{k}") for k in range(1, n + 1)]
 
     def constant(self, value):
+        value = whole(value)
         key = (type(value), value)
         found = self._constants.get(key)
         if found is None:
