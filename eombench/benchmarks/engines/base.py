@@ -207,22 +207,19 @@ class ReferenceEngine(abc.ABC):
     def mass_matrix(self, q) -> np.ndarray:
         """The mass matrix ``M(q)`` (metric tensor ``a_αγ``, (10.8)), shape ``(n, n)``, symmetric."""
         if self.robot.floating:
-            q_e, _, T, _ = self.floating_state(q, None)
-            return T.T @ self._mass_matrix(q_e) @ T
+            return self._floating_terms(q, None, "M").M
         return self._to_robot_order(self._mass_matrix(self._to_engine_order(q, "q")))
 
     def velocity_term(self, q, qd) -> np.ndarray:
         """``C(q, q̇) q̇``: the velocity-product part of (10.9), gravity excluded, shape ``(n,)``."""
-        if self.robot.floating:                # Tᵀ (M_e Ṫ q̇ + C_e v): the engine's terms at v = T q̇
-            q_e, v, T, dT = self.floating_state(q, qd)
-            return T.T @ (self._mass_matrix(q_e) @ (dT @ np.asarray(qd, dtype=float)) + self._velocity_term(q_e, v))
+        if self.robot.floating:
+            return self._floating_terms(q, qd, "h").h
         return self._to_robot_order(self._velocity_term(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd")))
 
     def gravity_term(self, q) -> np.ndarray:
         """``g(q)``: the generalized force of gravity moved to the left side of (10.9), shape ``(n,)``."""
         if self.robot.floating:
-            q_e, _, T, _ = self.floating_state(q, None)
-            return T.T @ self._gravity_term(q_e)
+            return self._floating_terms(q, None, "g").g
         return self._to_robot_order(self._gravity_term(self._to_engine_order(q, "q")))
 
     def coriolis_matrix(self, q, qd) -> np.ndarray | None:
@@ -233,11 +230,27 @@ class ReferenceEngine(abc.ABC):
         coordinates as ``Tᵀ (C_e T + M_e Ṫ)``: the same ``C q̇`` and skew-symmetry, but not necessarily the
         Christoffel matrix of the Euler coordinates (such ``C`` differ by a skew ``D`` with ``D q̇ = 0``)."""
         if self.robot.floating:
-            q_e, v, T, dT = self.floating_state(q, qd)
-            C = self._coriolis_matrix(q_e, v)
-            return None if C is None else T.T @ (C @ T + self._mass_matrix(q_e) @ dT)
+            return self._floating_terms(q, qd, "C").C
         C = self._coriolis_matrix(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"))
         return None if C is None else self._to_robot_order(C)
+
+    def _floating_terms(self, q, qd, terms: str = "MhgC") -> EngineResult:
+        """The ``terms`` of a floating robot from the engine's at one :meth:`floating_state` (its ``M_e`` once):
+        ``M = Tᵀ M_e T``, ``C q̇ = Tᵀ (M_e Ṫ q̇ + C_e v)``, ``g = Tᵀ g_e``, ``C = Tᵀ (C_e T + M_e Ṫ)``; the others
+        ``None``."""
+        q_e, v, T, dT = self.floating_state(q, qd)
+        M_e = self._mass_matrix(q_e) if set(terms) & set("MhC") else None
+        out = dict.fromkeys("MhgC")
+        if "M" in terms:
+            out["M"] = T.T @ M_e @ T
+        if "h" in terms:
+            out["h"] = T.T @ (M_e @ (dT @ self._checked(qd, "qd")) + self._velocity_term(q_e, v))
+        if "g" in terms:
+            out["g"] = T.T @ self._gravity_term(q_e)
+        if "C" in terms:
+            C_e = self._coriolis_matrix(q_e, v)
+            out["C"] = None if C_e is None else T.T @ (C_e @ T + M_e @ dT)
+        return EngineResult(**out)
 
     def floating_state(self, q, qd):
         """A floating robot's state in the engine: its configuration ``q_e``, velocity ``v = T q̇`` and the
@@ -258,6 +271,8 @@ class ReferenceEngine(abc.ABC):
 
     def evaluate(self, q, qd) -> EngineResult:
         """All terms of (10.9) at ``(q, q̇)``."""
+        if self.robot.floating:
+            return self._floating_terms(q, qd)
         return EngineResult(M=self.mass_matrix(q), h=self.velocity_term(q, qd), g=self.gravity_term(q),
                             C=self.coriolis_matrix(q, qd))
 
