@@ -35,19 +35,11 @@ from eombench.methods.backends import get_backend
 from eombench.methods.kinematics import coordinates, forward_kinematics, gravity
 from eombench.methods.registry import get_method
 from eombench.robots.catalogue import get_robot
+from eombench.robots.floating import rotation_zyx
 from eombench.robots.model import FREE_JOINT_PARTS
 
 FREE = len(FREE_JOINT_PARTS)
 TRUNK = FREE - 1                                   # the body (coordinate index) the free joint moves
-
-
-def _rot(backend, axis: int, c, s) -> Mat:
-    """The elementary rotation about world axis ``axis`` (0: x, 1: y, 2: z)."""
-    one, zero = backend.constant(1), backend.zero
-    rows = [[one if i == j else zero for j in range(3)] for i in range(3)]
-    a, b = [(1, 2), (2, 0), (0, 1)][axis]
-    rows[a][a], rows[a][b], rows[b][a], rows[b][b] = c, -s, s, c
-    return Mat(rows)
 
 
 def joint_kind_tau(robot, backend):
@@ -63,8 +55,8 @@ def _joint_kind_tau(robot, b):
     bodies = forward_kinematics(robot, b, x.q)      # used for the bodies below the trunk only
     zero = Vec((b.zero,) * 3)
     q, qd, qdd = x.q, x.qd, x.qdd
-    (cy, sy), (cp, sp), (cr, sr) = [(b.cos(q[k]), b.sin(q[k])) for k in (3, 4, 5)]
-    R = _rot(b, 2, cy, sy) @ _rot(b, 1, cp, sp) @ _rot(b, 0, cr, sr)
+    (cp, sp), (cr, sr) = [(b.cos(q[k]), b.sin(q[k])) for k in (4, 5)]
+    R = Mat(rotation_zyx(q[3], q[4], q[5], b.cos, b.sin))
     S = [Vec((-sp, cp * sr, cp * cr)), Vec((b.zero, cr, -sr)), Vec((b.constant(1), b.zero, b.zero))]
     S_dot = [Vec((-cp * qd[4], -sp * sr * qd[4] + cp * cr * qd[5], -sp * cr * qd[4] - cp * sr * qd[5])),
              Vec((b.zero, -sr * qd[5], -cr * qd[5])), zero]
@@ -105,7 +97,7 @@ def _joint_kind_tau(robot, b):
     return x, tau
 
 
-def _values(backend, x, exprs, states):
+def _values(x, exprs, states):
     """``exprs`` at ``states`` through a casadi Function (both routes formed on casadi)."""
     f = casadi.Function("tau", [casadi.vertcat(*x.q), casadi.vertcat(*x.qd), casadi.vertcat(*x.qdd)],
                         [casadi.vertcat(*exprs)])
@@ -116,9 +108,9 @@ def _values(backend, x, exprs, states):
 def test_the_free_joint_as_one_joint_gives_newton_eulers_tau(spec):
     robot = get_robot(spec).numeric()
     states = random_states(robot, 5, seed=3)
-    b, x, tau = joint_kind_tau(robot, "casadi")
+    _, x, tau = joint_kind_tau(robot, "casadi")
     ne = get_method("newton_euler").form(robot, "casadi")
-    ours, theirs = _values(b, x, tau, states), _values(ne.backend, ne.coordinates, ne.intermediates["tau"], states)
+    ours, theirs = _values(x, tau, states), _values(ne.coordinates, ne.intermediates["tau"], states)
     for a, c in zip(ours, theirs):
         assert relative_difference(a, c) <= 1e-12
 
@@ -126,12 +118,12 @@ def test_the_free_joint_as_one_joint_gives_newton_eulers_tau(spec):
 def test_the_route_is_not_blind_to_the_rates_map():
     """A wrong column of S (the roll axis taken for the pitch axis) must show in τ."""
     robot = get_robot("chain:3:1+floating").numeric()
-    b, x, tau = joint_kind_tau(robot, "casadi")
+    _, x, tau = joint_kind_tau(robot, "casadi")
     ne = get_method("newton_euler").form(robot, "casadi")
     states = random_states(robot, 3, seed=4)
     swapped = [casadi.substitute(e, x.qd[4], x.qd[5]) for e in tau]
-    theirs = _values(ne.backend, ne.coordinates, ne.intermediates["tau"], states)
-    assert max(relative_difference(a, c) for a, c in zip(_values(b, x, swapped, states), theirs)) > 1e-6
+    theirs = _values(ne.coordinates, ne.intermediates["tau"], states)
+    assert max(relative_difference(a, c) for a, c in zip(_values(x, swapped, states), theirs)) > 1e-6
 
 
 def main(spec: str = "solo12") -> None:
