@@ -52,10 +52,14 @@ class Backend(abc.ABC):
     def symbols(self, prefix: str, n: int) -> list[Scalar]:
         """``n`` symbols ``prefix1 .. prefixn`` (1-based, as in the handout)."""
 
-    @abc.abstractmethod
     def constant(self, value) -> Scalar:
         """A robot parameter (Python number or sympy expression) as a backend scalar; a float with an integer
-        value is that integer (:func:`whole`)."""
+        value is that integer (:func:`whole`), on every backend."""
+        return self._constant(whole(value))
+
+    @abc.abstractmethod
+    def _constant(self, value) -> Scalar:
+        """:meth:`constant` in the engine's own scalars."""
 
     @abc.abstractmethod
     def sin(self, x: Scalar) -> Scalar: ...

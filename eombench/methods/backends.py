@@ -13,7 +13,7 @@ from sympy.core.parameters import distribute
 
 from eombench.graph import casadi_reader, symengine_reader, sympy_reader
 from eombench.graph.dag import map_shared
-from eombench.methods.algebra import Backend, BackendLimitation, whole
+from eombench.methods.algebra import Backend, BackendLimitation
 
 
 class SympyBackend(Backend):
@@ -25,8 +25,8 @@ class SympyBackend(Backend):
     def symbols(self, prefix, n):
         return list(sp.symbols(f"{prefix}1:{n + 1}", real=True)) if n else []
 
-    def constant(self, value):
-        return sp.sympify(whole(value))
+    def _constant(self, value):
+        return sp.sympify(value)
 
     def sin(self, x):
         return sp.sin(x)
@@ -133,8 +133,7 @@ class SymEngineBackend(Backend):
     def symbols(self, prefix, n):
         return [self._se.Symbol(f"{prefix}{k}") for k in range(1, n + 1)]
 
-    def constant(self, value):
-        value = whole(value)
+    def _constant(self, value):
         key = (type(value), value)
         found = self._constants.get(key)
         if found is None:
@@ -192,8 +191,7 @@ class CasadiBackend(Backend):
     def symbols(self, prefix, n):
         return [self._symbol(f"{prefix}{k}") for k in range(1, n + 1)]
 
-    def constant(self, value):
-        value = whole(value)
+    def _constant(self, value):
         key = (type(value), value)
         found = self._constants.get(key)
         if found is None:
