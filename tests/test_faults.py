@@ -19,6 +19,7 @@ import pytest
 from plugins import install_entry_points
 from test_bench import eombench
 
+from eombench.benchmarks.codegen import build
 from eombench.benchmarks.results.analysis import scale_summary
 from eombench.benchmarks.results.load import load_results
 from eombench.benchmarks.results.schema import CHECK_STOPPED, PREDICTED
@@ -27,7 +28,8 @@ from eombench.benchmarks.runner import bench as bench_runner
 from eombench.benchmarks.runner.bench import Cell, Plan, Runner, predicted_formation, scale_plan
 
 FAULTY = dict(memory_spike="plugins.faulty_methods:MemorySpike", hangs="plugins.faulty_methods:Hangs",
-              kills_its_worker="plugins.faulty_methods:KillsItsWorker")
+              kills_its_worker="plugins.faulty_methods:KillsItsWorker",
+              starts_a_hog="plugins.faulty_methods:StartsAHog")
 
 
 @pytest.fixture
@@ -100,6 +102,56 @@ def test_a_cell_killed_from_outside_is_a_row_that_names_the_signal_and_the_run_g
     assert ok["status"] == "ok" and ok["equivalent"] is True
     stored, problems = read_records(tmp_path / "results.jsonl")
     assert [r["method"] for r in stored] == ["hangs", "newton_euler"] and not problems
+
+
+def _gone(pid: int, within_s: float = 5.0) -> bool:
+    """Whether process ``pid`` has ended (or is a zombie nobody reaped) within ``within_s``."""
+    deadline = time.time() + within_s
+    while time.time() < deadline:
+        try:
+            if psutil.Process(pid).status() == psutil.STATUS_ZOMBIE:
+                return True
+        except psutil.NoSuchProcess:
+            return True
+        time.sleep(0.05)
+    return False
+
+
+@pytest.mark.parametrize("limit", ["memory", "timeout"])
+def test_a_cell_killed_by_a_limit_takes_the_compiler_it_started_with_it(faulty, tmp_path, monkeypatch, limit):
+    """The child holds 450 MB in a process group of its own, as GCC does on a big file: its memory is the cell's
+    (a 500 MB limit kills the cell, whose own resident size is below it, and so is the child's: the cell's hard
+    limit, which the child inherits, does not refuse it), and it dies with the cell, whichever limit killed it
+    (before, it went on, a core and gigabytes taken from the next cell)."""
+    pidfile = tmp_path / "hog.pid"
+    monkeypatch.setenv("EOMBENCH_TEST_PIDFILE", str(pidfile))
+    monkeypatch.setenv("EOMBENCH_TEST_HOG_MB", "450")
+    memory_mb, timeout = (500, 120) if limit == "memory" else (8000, 5)
+    plan = Plan("bench", [[Cell("planar_2r", "starts_a_hog", "casadi")], [Cell("planar_2r", "newton_euler", "casadi")]],
+                timeout=timeout, memory_mb=memory_mb)
+    start = time.perf_counter()
+    rows = _run(plan, tmp_path)
+    assert time.perf_counter() - start < 100                      # not the hog's 300 s of sleep
+    hog, ok = rows["starts_a_hog"], rows["newton_euler"]
+    assert hog["status"] == limit
+    if limit == "memory":
+        assert "the cell and the processes it started" in hog["error"] and hog["peak_rss_mb"] > 500
+    assert _gone(int(pidfile.read_text()))
+    assert ok["status"] == "ok" and ok["equivalent"] is True
+
+
+def test_a_compile_past_its_time_limit_leaves_no_process_of_the_compiler(tmp_path, monkeypatch):
+    """``cc`` is a driver whose child does the work: the time limit kills the child too."""
+    pidfile = tmp_path / "cc1.pid"
+    fake = tmp_path / "cc"
+    fake.write_text(f"#!/bin/sh\nsleep 300 &\necho $! > {pidfile}\nwait\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("CC", str(fake))
+    start = time.perf_counter()
+    with pytest.raises(build.CompileError, match="compiling the test file took longer than 1 s"):
+        build.run_compiler(["x.c"], "the test file", timeout=1)
+    assert time.perf_counter() - start < 30
+    assert _gone(int(pidfile.read_text()))
 
 
 def test_a_dask_worker_killed_mid_cell_leaves_no_duplicate_and_no_lost_row(faulty, tmp_path, monkeypatch):

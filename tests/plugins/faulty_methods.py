@@ -12,10 +12,12 @@ import dataclasses
 import json
 import os
 import signal
+import sys
 import time
 
 import psutil
 
+from eombench.benchmarks.codegen.build import run_group
 from eombench.methods.base import FormationMethod
 from eombench.methods.builtin.newton_euler import Method as NewtonEuler
 
@@ -57,6 +59,27 @@ class Hangs(FormationMethod):
                 f.write(str(os.getpid()))
             os.replace(os.environ["EOMBENCH_TEST_PIDFILE"] + ".tmp", os.environ["EOMBENCH_TEST_PIDFILE"])
         time.sleep(float(os.environ.get("EOMBENCH_TEST_HANG_S", "300")))
+        return _newton_euler(self, robot, backend)
+
+
+HOG_MB = 800
+"""What :class:`StartsAHog`'s child holds resident."""
+
+
+class StartsAHog(FormationMethod):
+    """Runs, as the code generation runs its compiler (:func:`~eombench.benchmarks.codegen.build.run_group`: a
+    process group of its own), a child that holds ``$EOMBENCH_TEST_HOG_MB`` MB (default :data:`HOG_MB`) resident
+    and sleeps for 300 s after writing its process id to ``$EOMBENCH_TEST_PIDFILE``; then forms Newton–Euler's
+    equations."""
+
+    name = "starts_a_hog"
+    title = "Newton–Euler after a child process that holds memory and sleeps (misbehaves on purpose)"
+    equations = ("10.9",)
+
+    def _form(self, robot, backend):
+        hog = (f"import os, time; block = b'x' * ({os.environ.get('EOMBENCH_TEST_HOG_MB', HOG_MB)} * 2**20); "
+               f"open({os.environ['EOMBENCH_TEST_PIDFILE']!r}, 'w').write(str(os.getpid())); time.sleep(300)")
+        run_group([sys.executable, "-c", hog])
         return _newton_euler(self, robot, backend)
 
 

@@ -25,6 +25,7 @@ import importlib.util
 import os
 import shlex
 import shutil
+import signal
 import subprocess
 import time
 from dataclasses import dataclass
@@ -88,14 +89,37 @@ def run_compiler(arguments: list[str], what: str, timeout: float | None = None) 
     command = compiler() + arguments
     start = time.perf_counter()
     try:
-        done = subprocess.run(command, capture_output=True, text=True, timeout=timeout)
+        returncode, stderr = run_group(command, timeout)
     except subprocess.TimeoutExpired:
         raise CompileError(f"compiling {what} took longer than {timeout:g} s") from None
-    if done.returncode != 0:
-        errors = [line for line in done.stderr.splitlines() if "error" in line] or done.stderr.strip().splitlines()
-        raise CompileError(f"compiling {what} failed ({shlex.join(command[:1])} exit {done.returncode}): "
+    if returncode != 0:
+        errors = [line for line in stderr.splitlines() if "error" in line] or stderr.strip().splitlines()
+        raise CompileError(f"compiling {what} failed ({shlex.join(command[:1])} exit {returncode}): "
                            + (errors[0].strip() if errors else "no message"))
     return time.perf_counter() - start
+
+
+def run_group(command: list[str], timeout: float | None = None) -> tuple[int, str]:
+    """Run ``command`` in a process group of its own; its exit code and standard error.  However the wait ends —
+    the time limit (``subprocess.TimeoutExpired``, raised once the group is dead), Ctrl-C, an error — the whole
+    group is killed: ``cc`` and ``g++`` are only drivers, and their child ``cc1`` would go on compiling (minutes
+    and gigabytes on a big file) if only the driver were killed, as ``subprocess.run`` does."""
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)
+    try:
+        _, stderr = process.communicate(timeout=timeout)
+    except BaseException:
+        _kill_group(process)
+        raise
+    return process.returncode, stderr
+
+
+def _kill_group(process: subprocess.Popen) -> None:
+    try:
+        os.killpg(process.pid, signal.SIGKILL)
+    except OSError:
+        pass
+    process.wait()
 
 
 def compile_shared(source: str | os.PathLike, target: str | os.PathLike, flags: list[str] | None = None,
@@ -205,4 +229,4 @@ def python_evaluator(module):
 
 __all__ = ["CHECK_TOL", "FLOATING_CHECK", "CheckResult", "CompileError", "Library", "cflags", "check",
            "check_reference", "compile_shared", "compiler", "load_python", "pinocchio_values", "python_evaluator",
-           "run_compiler", "write"]
+           "run_compiler", "run_group", "write"]

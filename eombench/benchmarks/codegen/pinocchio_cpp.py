@@ -101,7 +101,7 @@ from dataclasses import dataclass
 import casadi
 import numpy as np
 
-from eombench.benchmarks.codegen.build import FLOATING_CHECK
+from eombench.benchmarks.codegen.build import FLOATING_CHECK, run_group
 from eombench.benchmarks.codegen.timing import write_states
 from eombench.benchmarks.engines import get_engine
 from eombench.benchmarks.harness.compare import relative_difference
@@ -283,20 +283,15 @@ def build(*, timeout: float = 900.0, quiet: bool = True) -> tuple[str, float | N
         start = time.perf_counter()
         try:
             try:
-                process = subprocess.Popen([*command, "-o", temporary], stdout=subprocess.PIPE,
-                                           stderr=subprocess.PIPE, text=True, start_new_session=True)
+                returncode, stderr = run_group([*command, "-o", temporary], timeout)   # cc1plus killed with g++
             except OSError as error:
                 raise PinocchioBuildError(f"cannot run the C++ compiler {command[0]!r} ({error.strerror}); install "
                                           "g++ or set CXX to a C++17 compiler") from None
-            try:
-                _, stderr = process.communicate(timeout=timeout)
             except subprocess.TimeoutExpired:
-                os.killpg(process.pid, signal.SIGKILL)        # the driver's cc1plus child too
-                process.communicate()
                 raise PinocchioBuildError(f"compiling the Pinocchio timing program took over {timeout:.0f} s; "
                                           "pass a larger timeout to build()") from None
-            if process.returncode != 0 or os.path.getsize(temporary) == 0:
-                reason = _last_error_line(stderr) or f"{command[0]} exited with status {process.returncode} " \
+            if returncode != 0 or os.path.getsize(temporary) == 0:
+                reason = _last_error_line(stderr) or f"{command[0]} exited with status {returncode} " \
                                                      "and printed nothing"
                 raise PinocchioBuildError(f"compiling the Pinocchio timing program failed: {reason}; set CXX to a "
                                           "working C++17 compiler (g++ >= 9 or clang++ >= 10) and check the pin "

@@ -27,13 +27,34 @@ _LIVE_LOCK = threading.Lock()
 
 
 def stop_cells() -> None:
-    """Kill every cell process this process is watching (a run that must end now: its store failed)."""
+    """Kill every cell process this process is watching, with the processes it started (a run that must end now:
+    its store failed)."""
     with _LIVE_LOCK:
         for proc in _LIVE:
-            try:
-                proc.kill()
-            except OSError:
-                pass
+            _kill_tree(proc, _descendants(proc.pid))
+
+
+def _descendants(pid: int) -> list[psutil.Process]:
+    """The processes ``pid`` started and theirs (a compiler and its ``cc1``), as they are now."""
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.Error:
+        return []
+
+
+def _kill_tree(proc, descendants: list[psutil.Process]) -> None:
+    """SIGKILL the cell ``proc`` and ``descendants``.  A compiler the cell runs is in a process group of its own
+    (:func:`~eombench.benchmarks.codegen.build.run_compiler`) and does not die with the cell: it is killed here by
+    name, or it would go on compiling, taking a core and gigabytes, while the next cell runs."""
+    try:
+        proc.kill()
+    except OSError:
+        pass
+    for child in descendants:
+        try:
+            child.kill()                  # psutil checks the process is still the one it saw (no reused pid)
+        except psutil.Error:
+            pass
 
 
 @contextlib.contextmanager
@@ -270,6 +291,8 @@ def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, che
     phase, phase_start, formed, counted, seen = "startup", start, None, {}, 0
     limits = {"startup": startup_timeout, "formation": timeout, "check": check_timeout}
     killed, peak = None, 0.0
+    tree: list[psutil.Process] = []          # the cell's descendants (its compilers), looked up every TREE_POLL_S
+    tree_seen = float("-inf")
 
     def advance() -> None:
         nonlocal phase, phase_start, formed, seen
@@ -288,18 +311,18 @@ def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, che
         if time.perf_counter() - phase_start > limits[phase]:
             killed = "timeout"
         else:
-            try:
-                rss = watched.memory_info().rss / 2 ** 20
-                peak = max(peak, rss)
-                if rss > memory_mb:
-                    killed = "memory"
-            except psutil.Error:
-                pass
+            if time.perf_counter() - tree_seen > TREE_POLL_S:
+                tree, tree_seen = _descendants(proc.pid), time.perf_counter()
+            rss = _resident_mb([watched, *tree])
+            peak = max(peak, rss)
+            if rss > memory_mb:
+                killed = "memory"
         if killed:
-            proc.kill()
+            _kill_tree(proc, _descendants(proc.pid) or tree)
             break
         time.sleep(0.05)
     proc.wait()
+    _kill_tree(proc, tree)                   # what a cell that ended (killed from outside) left running
     for r in readers:
         r.join()
     advance()
@@ -308,7 +331,7 @@ def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, che
     timing = {"wall_s": wall, "startup_s": startup}
     if killed and phase == "check":
         limit = (f"the time limit of the check, {check_timeout:g} s" if killed == "timeout"
-                 else f"the memory limit of {memory_mb:g} MB ({peak:.0f} MB resident)")
+                 else f"the memory limit of {memory_mb:g} MB ({peak:.0f} MB resident, the cell and its compilers)")
         return {**formed, **counted, **timing, "status": "ok", "check_status": killed,
                 "check_s": time.perf_counter() - phase_start,
                 "check": f"the check and counting ran past {limit}; the formation had finished"}
@@ -322,13 +345,29 @@ def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, che
                          "target's terms; start-up and check not counted)"}
     if killed == "memory":
         return {**timing, "status": "memory", "check_status": "skipped", "peak_rss_mb": peak,
-                "error": f"killed at {peak:.0f} MB resident during the {phase}, over the memory limit of "
-                         f"{memory_mb:g} MB"}
+                "error": f"killed at {peak:.0f} MB resident (the cell and the processes it started) during the "
+                         f"{phase}, over the memory limit of {memory_mb:g} MB"}
     if result_lines:
         result = json.loads(result_lines[-1])
         result.update(timing)
         return result
     return {**timing, **_no_result(proc.returncode, "".join(stderr_chunks), phase, peak, memory_mb)}
+
+
+TREE_POLL_S = 0.5
+"""How often the watch looks up the cell's descendants (a scan of every process: not at each 50 ms poll)."""
+
+
+def _resident_mb(processes: list[psutil.Process]) -> float:
+    """The resident size of ``processes`` together, in MB: the cell and the compilers it runs (GCC takes 3 GB on
+    talos's Coriolis matrix, and those are the cell's gigabytes under ``--memory``); one that ended counts 0."""
+    total = 0
+    for process in processes:
+        try:
+            total += process.memory_info().rss
+        except psutil.Error:
+            pass
+    return total / 2 ** 20
 
 
 def _no_result(returncode: int, stderr: str, phase: str, peak: float, memory_mb: float) -> dict:
