@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 
@@ -83,6 +84,7 @@ def test_the_generated_code_is_kept_beside_the_store(run):
     (("--backends", "maxima"), "--backends: unknown name 'maxima'"),
     (("--states", "0"), "--states must be at least 1"),
     (("--budget", "-1"), "--budget must be a positive number"),
+    (("--max-ops", "0"), "--max-ops must be a positive number"),
 ])
 def test_bad_input_is_refused_before_any_work(tmp_path, args, message):
     done = eombench("evaluate", *args, "--out", str(tmp_path / "out"))
@@ -127,3 +129,23 @@ def test_a_cell_past_its_check_timeout_is_a_row_that_says_so_and_the_run_goes_on
     assert (row["status"], row["function"], row["build"]) == ("timeout", "*", "*")
     assert "--check-timeout" in row["error"] and "the formation had finished" in row["error"]
     assert set(frame[frame["method"] == "pinocchio"]["status"]) == {"ok"}
+
+
+def test_a_cell_whose_largest_function_is_over_max_ops_is_not_compiled_and_its_row_says_so(tmp_path):
+    """planar_2r's Lagrangian Coriolis matrix has more than 20 operations after CSE; its gravity fewer: the row names
+    the largest function and its count, with the others', and the run goes on (a limit is a result)."""
+    done = eombench("evaluate", "--robots", "planar_2r", "--methods", "lagrange,newton_euler", "--backends", "casadi",
+                    "--states", "50", "--budget", "0.01", "--max-ops", "20", "--out", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    frame = load_frame(tmp_path)
+    rows = frame[frame["method"] != "pinocchio"].to_dict(orient="records")
+    assert {(r["method"], r["status"], r["function"], r["build"]) for r in rows} == {
+        ("lagrange", "skipped", "*", "*"), ("newton_euler", "skipped", "*", "*")}
+    for row in rows:
+        counted = dict(re.findall(r"(\w+) ([\d,]+)(?=[,)])", row["error"].split("(the largest function a cell "
+                                                                                   "compiles; ")[1]))
+        largest = max(counted, key=lambda name: int(counted[name].replace(",", "")))
+        assert row["error"].startswith(f"not generated: {largest} has {counted[largest]} operations after CSE, "
+                                       "over --max-ops 20")
+        assert int(counted["gravity"].replace(",", "")) < int(counted[largest].replace(",", ""))
+        assert row["max_ops"] == 20 and not list(tmp_path.glob(f"code/planar_2r/{row['method']}-*/*.c"))

@@ -44,6 +44,7 @@ from eombench.benchmarks.results.analysis import best_table, load_frame
 from eombench.benchmarks.results.schema import EVALUATION_FILENAME as FILENAME
 from eombench.benchmarks.results.schema import PINOCCHIO
 from eombench.benchmarks.runner.evaluation import EvalPlan, EvalRunner, open_store
+from eombench.benchmarks.runner.protocol import DEFAULT_EVALUATION_CHECK_TIMEOUT, DEFAULT_MAX_OPS
 from eombench.errors import InputError
 from eombench.methods.backends import BACKENDS
 from eombench.methods.registry import get_method, method_names
@@ -264,7 +265,12 @@ def evaluate_command(
     = 600,
     check_timeout: Annotated[float, typer.Option("--check-timeout", metavar="S",
                                                  help="Time limit of one cell's code generation, compiles, check "
-                                                      "and timing.")] = 1800,
+                                                      "and timing.")] = DEFAULT_EVALUATION_CHECK_TIMEOUT,
+    max_ops: Annotated[int, typer.Option("--max-ops", metavar="N",
+                                         help="The largest function, in operations after CSE, whose code a cell "
+                                              "generates and compiles; a cell with a larger one is a row that says "
+                                              "so (GCC's time grows about as the square of a function's size).")]
+    = DEFAULT_MAX_OPS,
     memory: MemoryOption = 8000,
     jobs: Annotated[int, typer.Option("--jobs", "-j", metavar="J", help="Cells at once (timings never overlap; "
                                                                         "1 keeps compiles off the timed core).")] = 1,
@@ -288,14 +294,16 @@ def evaluate_command(
     method_list = _names(methods, "--methods", _method_names(), _method_names())
     backend_list = _code_backends(backends)
     check_states(states)
-    for value, option in ((budget, "--budget"), (timeout, "--timeout"), (check_timeout, "--check-timeout")):
+    for value, option in ((budget, "--budget"), (timeout, "--timeout"), (check_timeout, "--check-timeout"),
+                          (max_ops, "--max-ops")):
         _positive(value, option)
     _memory(memory)
     _states_fit(robot_list, states, memory)
     _jobs(jobs)
     compiler()                                          # a missing compiler: one line, before any work
     make_folder(folder)                                 # the last check
-    plan = EvalPlan(robot_list, method_list, backend_list, timeout, check_timeout, memory, states, budget, force)
+    plan = EvalPlan(robot_list, method_list, backend_list, timeout, check_timeout, memory, states, budget, force,
+                    max_ops=max_ops)
     with open_store(folder) as store:
         written = EvalRunner(plan, store, jobs, _Lines(quiet or json_output)).run()
         frame = load_frame(store.folder)

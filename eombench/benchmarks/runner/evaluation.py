@@ -60,6 +60,7 @@ from eombench.benchmarks.results.schema import (
 )
 from eombench.benchmarks.results.store import Store
 from eombench.benchmarks.runner.bench import parent_environment
+from eombench.benchmarks.runner.protocol import DEFAULT_MAX_OPS
 from eombench.benchmarks.runner.supervisor import ended_by_store_errors, execute
 
 
@@ -101,6 +102,9 @@ class EvalPlan:
     states: int
     budget_s: float
     force: bool = False
+    max_ops: int = DEFAULT_MAX_OPS
+    """``--max-ops``: a cell whose largest function has more operations after CSE is not generated
+    (:data:`~eombench.benchmarks.runner.protocol.DEFAULT_MAX_OPS`)."""
     run_id: str = field(default_factory=lambda: datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ-")
                         + uuid.uuid4().hex[:6])
 
@@ -130,12 +134,12 @@ class EvalRunner:
 
     def _spec(self, **fields) -> dict:
         return {"folder": str(self.store.folder), "states": self.plan.states, "budget_s": self.plan.budget_s,
-                **fields}
+                "max_ops": self.plan.max_ops, **fields}
 
     def _base(self, robot: str, method: str, backend: str, dof) -> dict:
         return {"robot": robot, "method": method, "backend": backend, "dof": dof, "kind": "evaluate",
                 "run_id": self.plan.run_id, "timeout_s": self.plan.timeout, "check_timeout_s": self.plan.check_timeout,
-                "memory_limit_mb": self.plan.memory_mb, **parent_environment(),
+                "memory_limit_mb": self.plan.memory_mb, "max_ops": self.plan.max_ops, **parent_environment(),
                 "finished": datetime.now(UTC).isoformat(timespec="seconds")}
 
     def _record(self, rows: list[dict]) -> list[dict]:

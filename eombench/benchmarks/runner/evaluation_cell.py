@@ -13,7 +13,7 @@ from eombench.benchmarks.codegen import FUNCTIONS, build, evaluation_terms, gene
 from eombench.benchmarks.harness import reduction
 from eombench.benchmarks.harness.states import random_states
 from eombench.benchmarks.runner.child import begin_formation, emit, peak_rss_mb
-from eombench.benchmarks.runner.protocol import PHASE_MARKER
+from eombench.benchmarks.runner.protocol import DEFAULT_MAX_OPS, PHASE_MARKER
 from eombench.graph import dag
 from eombench.methods.registry import get_method
 from eombench.robots.catalogue import get_robot
@@ -79,7 +79,6 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
     start = time.perf_counter()
     folder = Path(spec["folder"]) / "code" / spec["robot"].replace(":", "_").replace("/", "_") / \
         f"{spec['method']}-{spec['backend']}"
-    folder.mkdir(parents=True, exist_ok=True)
     q, qd, qdd = _states(robot, spec["states"])
     failed = [c for c in reduction.float_structure(formed, q[:3]) if not c.ok]
     if failed:
@@ -88,6 +87,15 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
     ops = {}
     for name in FUNCTIONS:
         ops[name] = dag.count_operations(b.graph(terms.functions[name].expressions))[1]
+    limit = spec.get("max_ops", DEFAULT_MAX_OPS)
+    over = {name: count for name, count in ops.items() if count > limit}
+    if over:
+        name = max(over, key=over.get)
+        return {"status": "skipped", "ops": ops,
+                "check": f"not generated: {name} has {over[name]:,} operations after CSE, over --max-ops "
+                         f"{limit:,} (the largest function a cell compiles; "
+                         + ", ".join(f"{n} {c:,}" for n, c in ops.items()) + ")"}
+    folder.mkdir(parents=True, exist_ok=True)
     c_code, py_code = generate(terms, "c"), generate(terms, "python")
     generate_s = c_code.seconds + py_code.seconds
     build.write(c_code, folder)

@@ -27,6 +27,15 @@ DEFAULT_EVALUATION_CHECK_TIMEOUT = 1800.0
 """Default limit of an evaluate cell's check phase, which generates, compiles, checks and times the code
 (``evaluate --check-timeout``): more work than a bench cell's check, so a longer default."""
 
+DEFAULT_MAX_OPS = 150_000
+"""The default of ``evaluate --max-ops``: the largest function (its operations after CSE, ``ops_after_cse``)
+whose code a cell generates and compiles.  GCC's time on one function grows about as the square of its size
+(measured on talos's ``newton_euler`` from SymEngine's printer: 36k operations compiled in 27 s, 106k in 5.5 min
+at ``-O2``, each build; SymEngine's ``cse`` took another 406 s for the cell); by that growth a function of 150k
+operations takes ~11 min a build, and with its generation the cell's check comes near the default
+``--check-timeout`` of 1,800 s.  A larger function would only run the cell into that limit, having taken half an
+hour of the run's two cores."""
+
 HARD_LIMIT = "the hard memory limit"
 """Words of every row whose allocation was refused by the cell's own limit
 (:func:`~eombench.benchmarks.runner.child.arm_memory_limit`)."""
@@ -41,5 +50,5 @@ def out_of_memory(error: BaseException) -> bool:
     return isinstance(error, MemoryError) or any(words in str(error) for words in OUT_OF_MEMORY)
 
 
-__all__ = ["DEFAULT_CHECK_TIMEOUT", "DEFAULT_EVALUATION_CHECK_TIMEOUT", "HARD_LIMIT", "JOBS", "OUT_OF_MEMORY",
-           "PHASE_MARKER", "RESULT_MARKER", "STARTUP_TIMEOUT", "out_of_memory"]
+__all__ = ["DEFAULT_CHECK_TIMEOUT", "DEFAULT_EVALUATION_CHECK_TIMEOUT", "DEFAULT_MAX_OPS", "HARD_LIMIT", "JOBS",
+           "OUT_OF_MEMORY", "PHASE_MARKER", "RESULT_MARKER", "STARTUP_TIMEOUT", "out_of_memory"]
