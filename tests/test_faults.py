@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import concurrent.futures as cf
 import json
+import os
 import resource
 import signal
 import subprocess
@@ -138,6 +139,30 @@ def test_a_cell_killed_by_a_limit_takes_the_compiler_it_started_with_it(faulty, 
         assert "the cell and the processes it started" in hog["error"] and hog["peak_rss_mb"] > 500
     assert _gone(int(pidfile.read_text()))
     assert ok["status"] == "ok" and ok["equivalent"] is True
+
+
+@pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT])
+def test_a_run_stopped_by_a_signal_stops_its_cells_and_what_they_started(faulty, tmp_path, stop):
+    """``kill`` or Ctrl-C sent to the run alone (a cell's compiler is in a process group of its own and hears
+    neither): the run ends at once, by that signal, and the cell and its child end with it; the pool does not wait
+    for the cell to end by itself (300 s here)."""
+    pidfile = tmp_path / "hog.pid"
+    environment = {**os.environ, "EOMBENCH_TEST_PIDFILE": str(pidfile), "EOMBENCH_TEST_HOG_MB": "10"}
+    run = subprocess.Popen([sys.executable, "-m", "eombench.benchmarks.cli", "bench", "--robots", "planar_2r",
+                            "--methods", "starts_a_hog", "--backends", "casadi", "--target", "canonical",
+                            "--repeat", "1", "--out", str(tmp_path / "out"), "--quiet"],
+                           stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=environment)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (pidfile.exists() and pidfile.read_text()):
+        time.sleep(0.05)
+    hog = int(pidfile.read_text())
+    cells = [p.pid for p in psutil.Process(run.pid).children() if "runner.cell" in " ".join(p.cmdline())]
+    start = time.perf_counter()
+    run.send_signal(stop)
+    run.communicate(timeout=60)
+    assert time.perf_counter() - start < 30
+    assert run.returncode == (-signal.SIGTERM if stop == signal.SIGTERM else 1)
+    assert cells and all(_gone(pid) for pid in cells) and _gone(hog)
 
 
 def test_a_compile_past_its_time_limit_leaves_no_process_of_the_compiler(tmp_path, monkeypatch):

@@ -240,9 +240,10 @@ def print_evaluation(frame, console, path) -> None:
         if "floating" in frame and frame.loc[frame["robot"] == robot, "floating"].eq(True).any():
             console.print(escape(FLOATING_NOTE))
         bad = frame[(frame["robot"] == robot) & (frame["status"] != "ok")]
-        for _, r in bad.iterrows():
-            console.print(f"[red]{escape(str(r['method']))} · {escape(str(r['backend']))}: {r['status']}: "
-                          f"{escape(str(r.get('error')))}[/red]")
+        for _, r in bad.iterrows():                 # red: a failure (exit 1); yellow: a limit of the run
+            colour = "red" if r["status"] in ("error", "failed") else "yellow"
+            console.print(f"[{colour}]{escape(str(r['method']))} · {escape(str(r['backend']))}: {r['status']}: "
+                          f"{escape(str(r.get('error')))}[/{colour}]")
     console.print(f"rows: {path}")
 
 

@@ -57,7 +57,7 @@ from eombench.benchmarks.results.schema import CHECK_STOPPED, KILLED, PREDICTED,
 from eombench.benchmarks.results.store import Store, write_atomically
 from eombench.benchmarks.runner.protocol import DEFAULT_CHECK_TIMEOUT
 from eombench.benchmarks.runner.provenance import environment, source_hash
-from eombench.benchmarks.runner.supervisor import ended_by_store_errors, execute
+from eombench.benchmarks.runner.supervisor import cells_end_with_the_run, execute
 from eombench.methods.backends import BACKENDS
 from eombench.robots.catalogue import get_robot
 
@@ -198,7 +198,7 @@ class Runner:
         (:class:`~eombench.benchmarks.results.store.StoreWriteError`: a full disk) ends the run at once: the
         cells still running are stopped, those not started never start, and the error is raised."""
         running: dict[cf.Future, tuple[Cell, int]] = {}
-        with ended_by_store_errors(running):
+        with cells_end_with_the_run(running):
             return self._run(running)
 
     def _run(self, running: dict) -> list[dict]:

@@ -61,7 +61,7 @@ from eombench.benchmarks.results.schema import (
 from eombench.benchmarks.results.store import Store
 from eombench.benchmarks.runner.bench import parent_environment
 from eombench.benchmarks.runner.protocol import DEFAULT_MAX_OPS
-from eombench.benchmarks.runner.supervisor import ended_by_store_errors, execute
+from eombench.benchmarks.runner.supervisor import cells_end_with_the_run, execute
 
 
 def row_key(row: dict) -> tuple:
@@ -209,10 +209,11 @@ class EvalRunner:
         skipped: they would only be killed again."""
 
         running: dict[cf.Future, EvalCell] = {}
-        with ended_by_store_errors(running):
-            return self._run(running)
+        with cf.ThreadPoolExecutor(self.jobs, thread_name_prefix="eombench-evaluate") as pool, \
+                cells_end_with_the_run(running):                    # the cells stopped before the pool waits
+            return self._run(running, pool)
 
-    def _run(self, running: dict) -> list[dict]:
+    def _run(self, running: dict, pool: cf.ThreadPoolExecutor) -> list[dict]:
         done_cells = set() if self.plan.force else complete_cells(self.store.rows())
         written: list[dict] = []
         todo = [c for c in self.plan.cells if (c.robot, c.method, c.backend) not in done_cells]
@@ -221,38 +222,37 @@ class EvalRunner:
         for robot in dict.fromkeys(c.robot for c in todo):
             written += self._time_pinocchio(robot)
         killed: dict[tuple[str, str, str], tuple[int, str]] = {}       # (family, method, backend) -> (N, status)
-        with cf.ThreadPoolExecutor(self.jobs, thread_name_prefix="eombench-evaluate") as pool:
-            while todo or running:
-                while todo and len(running) < self.jobs:
-                    cell = todo.pop(0)
-                    family, size = family_size(cell.robot)
-                    stop = killed.get((family, cell.method, cell.backend)) if family else None
-                    if stop is not None and size > stop[0]:
-                        rows = self._record([{**self._base(cell.robot, cell.method, cell.backend, size),
-                                              "function": "*", "build": "*", "status": "skipped",
-                                              "error": f"not run: {family}:{stop[0]} was killed ({stop[1]}) before"}])
-                        written += rows
-                        self.progress("finished", {"cell": cell, "rows": rows})
-                        continue
-                    spec = self._spec(kind="evaluate", robot=cell.robot, method=cell.method, backend=cell.backend)
-                    running[pool.submit(execute, spec, self.plan.timeout, self.plan.memory_mb,
-                                        self.plan.check_timeout)] = cell
-                if not running:
-                    break
-                finished, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
-                for future in finished:
-                    cell = running.pop(future)
-                    try:
-                        result = future.result()
-                    except Exception as error:  # noqa: BLE001 - a worker that failed is a row that says so
-                        result = {"status": "error", "error": f"the worker failed: {type(error).__name__}: {error}"}
-                    rows = self._cell_rows(cell, result)
+        while todo or running:
+            while todo and len(running) < self.jobs:
+                cell = todo.pop(0)
+                family, size = family_size(cell.robot)
+                stop = killed.get((family, cell.method, cell.backend)) if family else None
+                if stop is not None and size > stop[0]:
+                    rows = self._record([{**self._base(cell.robot, cell.method, cell.backend, size),
+                                          "function": "*", "build": "*", "status": "skipped",
+                                          "error": f"not run: {family}:{stop[0]} was killed ({stop[1]}) before"}])
                     written += rows
-                    family, size = family_size(cell.robot)
-                    if family and rows[0]["status"] in KILLED:
-                        key = (family, cell.method, cell.backend)
-                        killed[key] = min(killed.get(key, (size, "")), (size, rows[0]["status"]))
                     self.progress("finished", {"cell": cell, "rows": rows})
+                    continue
+                spec = self._spec(kind="evaluate", robot=cell.robot, method=cell.method, backend=cell.backend)
+                running[pool.submit(execute, spec, self.plan.timeout, self.plan.memory_mb,
+                                    self.plan.check_timeout)] = cell
+            if not running:
+                break
+            finished, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)
+            for future in finished:
+                cell = running.pop(future)
+                try:
+                    result = future.result()
+                except Exception as error:  # noqa: BLE001 - a worker that failed is a row that says so
+                    result = {"status": "error", "error": f"the worker failed: {type(error).__name__}: {error}"}
+                rows = self._cell_rows(cell, result)
+                written += rows
+                family, size = family_size(cell.robot)
+                if family and rows[0]["status"] in KILLED:
+                    key = (family, cell.method, cell.backend)
+                    killed[key] = min(killed.get(key, (size, "")), (size, rows[0]["status"]))
+                self.progress("finished", {"cell": cell, "rows": rows})
         return written
 
 

@@ -57,18 +57,38 @@ def _kill_tree(proc, descendants: list[psutil.Process]) -> None:
             pass
 
 
+class Terminated(KeyboardInterrupt):
+    """The run's process was sent ``SIGTERM`` (raised in its main thread by :func:`cells_end_with_the_run`)."""
+
+
 @contextlib.contextmanager
-def ended_by_store_errors(running: dict):
-    """A row the store cannot take (:class:`~eombench.benchmarks.results.store.StoreWriteError`: a full disk) ends
-    the run at once: the cells of ``running`` (future to cell) not started never start, those running
-    are stopped, and the error goes on."""
+def cells_end_with_the_run(running: dict):
+    """A run that ends early ends its cells with it: the cells of ``running`` (future to cell) not started never
+    start, and those running are stopped with the processes they started, before the error goes on.  It ends so on
+    a row the store cannot take (:class:`~eombench.benchmarks.results.store.StoreWriteError`: a full disk), on
+    Ctrl-C, and on ``SIGTERM`` (caught here while the run lasts, when it runs in the main thread; the process then
+    ends by that signal, as it would have).  Without this the pool would wait for every running cell to end by
+    itself, and a cell's compiler, in a process group of its own, would outlive the run."""
+    terminate = threading.current_thread() is threading.main_thread()
+    if terminate:
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
     try:
         yield
-    except StoreError:
+    except (StoreError, KeyboardInterrupt) as error:
         for future in running:
             future.cancel()
         stop_cells()
+        if isinstance(error, Terminated):
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
+            os.kill(os.getpid(), signal.SIGTERM)
         raise
+    finally:
+        if terminate:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated()
 
 
 def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float | None = None,
@@ -411,4 +431,5 @@ def _read_lines(stream, on_line: Callable[[str], None]):
     return thread
 
 
-__all__ = ["FORK_SERVER_VARIABLE", "ForkServer", "ForkedCell", "ended_by_store_errors", "execute", "stop_cells"]
+__all__ = ["FORK_SERVER_VARIABLE", "ForkServer", "ForkedCell", "Terminated", "cells_end_with_the_run", "execute",
+           "stop_cells"]
