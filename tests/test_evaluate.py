@@ -149,3 +149,20 @@ def test_a_cell_whose_largest_function_is_over_max_ops_is_not_compiled_and_its_r
                                        "over --max-ops 20")
         assert int(counted["gravity"].replace(",", "")) < int(counted[largest].replace(",", ""))
         assert row["max_ops"] == 20 and not list(tmp_path.glob(f"code/planar_2r/{row['method']}-*/*.c"))
+
+
+def test_a_cell_killed_at_the_memory_limit_in_its_check_says_how_much_the_cell_and_its_compilers_held(tmp_path):
+    """The supervisor's result of a cell killed in its check phase (GCC's gigabytes count with the cell's) becomes
+    one row that gives the limit and the resident size at the kill, not the formation's peak."""
+    from eombench.benchmarks.runner.evaluation import EvalCell, EvalPlan, EvalRunner, open_store
+
+    plan = EvalPlan(["talos"], ["gibbs_appell"], ["symengine"], timeout=600, check_timeout=1800, memory_mb=8000,
+                    states=10, budget_s=0.01)
+    with open_store(tmp_path) as store:
+        (row,) = EvalRunner(plan, store)._cell_rows(
+            EvalCell("talos", "gibbs_appell", "symengine"),
+            {"status": "ok", "check_status": "memory", "check_peak_rss_mb": 8123.4, "peak_rss_mb": 249.0,
+             "formation_s": 0.2, "dof": 36})
+    assert (row["status"], row["function"], row["build"]) == ("memory", "*", "*")
+    assert "the memory limit of 8000 MB (--memory; 8123 MB resident, the cell and its compilers)" in row["error"]
+    assert row["check_peak_rss_mb"] == 8123.4 and row["peak_rss_mb"] == 249.0

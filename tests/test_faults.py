@@ -161,7 +161,7 @@ def test_a_run_stopped_by_a_signal_stops_its_cells_and_what_they_started(faulty,
     run.send_signal(stop)
     run.communicate(timeout=60)
     assert time.perf_counter() - start < 30
-    assert run.returncode == (-signal.SIGTERM if stop == signal.SIGTERM else 1)
+    assert run.returncode == (-signal.SIGTERM if stop == signal.SIGTERM else 130)     # 130: as after Ctrl-C
     assert cells and all(_gone(pid) for pid in cells) and _gone(hog)
 
 

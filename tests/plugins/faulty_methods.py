@@ -68,8 +68,8 @@ HOG_MB = 800
 
 class StartsAHog(FormationMethod):
     """Runs, as the code generation runs its compiler (:func:`~eombench.benchmarks.codegen.build.run_group`: a
-    process group of its own), a child that holds ``$EOMBENCH_TEST_HOG_MB`` MB (default :data:`HOG_MB`) resident
-    and sleeps for 300 s after writing its process id to ``$EOMBENCH_TEST_PIDFILE``; then forms Newton–Euler's
+    process group of its own), a child that writes its process id to ``$EOMBENCH_TEST_PIDFILE``, then holds
+    ``$EOMBENCH_TEST_HOG_MB`` MB (default :data:`HOG_MB`) resident and sleeps for 300 s; then forms Newton–Euler's
     equations."""
 
     name = "starts_a_hog"
@@ -77,8 +77,8 @@ class StartsAHog(FormationMethod):
     equations = ("10.9",)
 
     def _form(self, robot, backend):
-        hog = (f"import os, time; block = b'x' * ({os.environ.get('EOMBENCH_TEST_HOG_MB', HOG_MB)} * 2**20); "
-               f"open({os.environ['EOMBENCH_TEST_PIDFILE']!r}, 'w').write(str(os.getpid())); time.sleep(300)")
+        hog = (f"import os, time; open({os.environ['EOMBENCH_TEST_PIDFILE']!r}, 'w').write(str(os.getpid())); "
+               f"block = b'x' * ({os.environ.get('EOMBENCH_TEST_HOG_MB', HOG_MB)} * 2**20); time.sleep(300)")
         run_group([sys.executable, "-c", hog])
         return _newton_euler(self, robot, backend)
 

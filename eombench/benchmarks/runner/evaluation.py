@@ -179,7 +179,7 @@ class EvalRunner:
     def _cell_rows(self, cell: EvalCell, result: dict) -> list[dict]:
         base = self._base(cell.robot, cell.method, cell.backend, result.get("dof"))
         for name in ("formation_s", "terms_s", "generate_s", "check_s", "printer", "code_folder", "peak_rss_mb",
-                     "wall_s", "source_hash"):
+                     "check_peak_rss_mb", "wall_s", "source_hash"):
             base[name] = result.get(name)
         base.update(result.get("environment") or {})
         base.update(floating_fields(result.get("floating")))
@@ -189,7 +189,9 @@ class EvalRunner:
             if result.get("check_status") in ("timeout", "memory"):
                 status = result["check_status"]
                 limit = (f"the time limit of {self.plan.check_timeout:g} s (--check-timeout)" if status == "timeout"
-                         else f"the memory limit of {self.plan.memory_mb:g} MB")
+                         else f"the memory limit of {self.plan.memory_mb:g} MB (--memory; "
+                              f"{result.get('check_peak_rss_mb') or float('nan'):.0f} MB resident, the cell and its "
+                              "compilers)")
                 message = (f"the code, its compiles, check and timing ran past {limit}; the formation had "
                            f"finished in {result.get('formation_s', float('nan')):.3g} s")
             return self._record([{**base, "function": "*", "build": "*", "status": status, "error": message}])

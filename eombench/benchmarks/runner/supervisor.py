@@ -353,7 +353,7 @@ def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, che
         limit = (f"the time limit of the check, {check_timeout:g} s" if killed == "timeout"
                  else f"the memory limit of {memory_mb:g} MB ({peak:.0f} MB resident, the cell and its compilers)")
         return {**formed, **counted, **timing, "status": "ok", "check_status": killed,
-                "check_s": time.perf_counter() - phase_start,
+                "check_s": time.perf_counter() - phase_start, "check_peak_rss_mb": peak,
                 "check": f"the check and counting ran past {limit}; the formation had finished"}
     if killed == "timeout" and phase == "startup":
         return {**timing, "status": "error", "check_status": "skipped",
