@@ -207,6 +207,10 @@ def _fmt(x, spec=".3g") -> str:
     return "–" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
 
+FAILURES = ("error", "failed")
+"""The statuses of an evaluation row that fail the run (exit 1); the others without timings are its limits."""
+
+
 def print_evaluation(frame, console, path) -> None:
     table = best_table(frame)
     pin = frame[(frame["method"] == PINOCCHIO) & (frame["status"] == "ok")] if not frame.empty else frame
@@ -241,7 +245,7 @@ def print_evaluation(frame, console, path) -> None:
             console.print(escape(FLOATING_NOTE))
         bad = frame[(frame["robot"] == robot) & (frame["status"] != "ok")]
         for _, r in bad.iterrows():                 # red: a failure (exit 1); yellow: a limit of the run
-            colour = "red" if r["status"] in ("error", "failed") else "yellow"
+            colour = "red" if r["status"] in FAILURES else "yellow"
             console.print(f"[{colour}]{escape(str(r['method']))} · {escape(str(r['backend']))}: {r['status']}: "
                           f"{escape(str(r.get('error')))}[/{colour}]")
     console.print(f"rows: {path}")
@@ -311,7 +315,7 @@ def evaluate_command(
     if not frame.empty:
         frame = frame[frame["robot"].isin(robot_list) & (frame["method"].isin(method_list + ["pinocchio"]))]
     failures = [f"{r['robot']} · {r['method']} · {r['backend']}: {r['status']}: {r.get('error')}"
-                for r in written if r.get("status") in ("error", "failed")]
+                for r in written if r.get("status") in FAILURES]
     if json_output:
         print_json({"rows": len(frame), "failures": failures, "best": best_table(frame).to_dict(orient="records")})
     else:

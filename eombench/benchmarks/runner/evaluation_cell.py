@@ -91,7 +91,7 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
     over = {name: count for name, count in ops.items() if count > limit}
     if over:
         name = max(over, key=over.get)
-        return {"status": "skipped", "ops": ops,
+        return {"status": "skipped",
                 "check": f"not generated: {name} has {over[name]:,} operations after CSE, over --max-ops "
                          f"{limit:,} (the largest function a cell compiles; "
                          + ", ".join(f"{n} {c:,}" for n, c in ops.items()) + ")"}

@@ -44,7 +44,7 @@ def _descendants(pid: int) -> list[psutil.Process]:
 
 def _kill_tree(proc, descendants: list[psutil.Process]) -> None:
     """SIGKILL the cell ``proc`` and ``descendants``.  A compiler the cell runs is in a process group of its own
-    (:func:`~eombench.benchmarks.codegen.build.run_compiler`) and does not die with the cell: it is killed here by
+    (:func:`~eombench.benchmarks.codegen.build.run_group`) and does not die with the cell: it is killed here by
     name, or it would go on compiling, taking a core and gigabytes, while the next cell runs."""
     try:
         proc.kill()
@@ -338,11 +338,11 @@ def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, che
             if rss > memory_mb:
                 killed = "memory"
         if killed:
-            _kill_tree(proc, _descendants(proc.pid) or tree)
+            tree = _descendants(proc.pid) or tree
             break
         time.sleep(0.05)
+    _kill_tree(proc, tree)                   # a cell killed here, or what one that ended (killed from outside) left
     proc.wait()
-    _kill_tree(proc, tree)                   # what a cell that ended (killed from outside) left running
     for r in readers:
         r.join()
     advance()
