@@ -144,14 +144,56 @@ def whole(value):
     return int(value) if isinstance(value, float) and value.is_integer() else value
 
 
-class Vec:
-    """A 3-vector of backend scalars: ``+``, ``-``, scalar ``*``, :meth:`dot`, :meth:`cross`."""
+_ZEROS: dict[int, object] = {}
+_ONES: dict[int, object] = {}
 
-    __slots__ = ("x",)
+
+def register_constants(zero, one) -> None:
+    """Make a backend's zero and one known to :class:`Vec` and :class:`Mat` (by identity: a backend gives the same
+    object for every ``constant(0)`` and every ``constant(1)``); they are kept alive here."""
+    _ZEROS[id(zero)] = zero
+    _ONES[id(one)] = one
+
+
+def _masks(values) -> tuple[int, int]:
+    """The bits of ``values`` that are a backend's zero, and those that are its one."""
+    z = o = 0
+    for k, v in enumerate(values):
+        if id(v) in _ZEROS:
+            z |= 1 << k
+        elif id(v) in _ONES:
+            o |= 1 << k
+    return z, o
+
+
+def _sum(terms: list, zero):
+    """``t_1 + t_2 + …`` left to right (the order the written-out sum has), ``zero`` for no term."""
+    if not terms:
+        return zero
+    total = terms[0]
+    for t in terms[1:]:
+        total = total + t
+    return total
+
+
+class Vec:
+    """A 3-vector of backend scalars: ``+``, ``-``, scalar ``*``, :meth:`dot`, :meth:`cross`.
+
+    The arithmetic is written out component by component.  A component that is a backend's zero or one
+    (:func:`register_constants`: the model's constants, the rest vectors) is marked as such, and a product with a
+    zero or a one and a sum with a zero are not built: the backend would fold them anyway, so the expressions are
+    the same, and a formation spends its backend calls on the terms that can be non-zero (a rotation about ``z``
+    has four zeros and a one, a diagonal inertia six zeros).
+    """
+
+    __slots__ = ("x", "z", "o")
 
     def __init__(self, components: Iterable[Scalar]):
-        self.x = tuple(components)
-        assert len(self.x) == 3
+        x = components if type(components) is tuple else tuple(components)
+        if len(x) != 3:
+            raise ValueError(f"a Vec has 3 components, not {len(x)}")
+        self.x = x
+        self.z, self.o = _masks(x)
 
     def __iter__(self):
         return iter(self.x)
@@ -160,61 +202,185 @@ class Vec:
         return self.x[k]
 
     def __add__(self, other: Vec) -> Vec:
-        return Vec(a + b for a, b in zip(self.x, other.x))
+        a, b = self.x, other.x
+        za, zb = self.z, other.z
+        if not (za | zb):
+            return _vec((a[0] + b[0], a[1] + b[1], a[2] + b[2]))
+        return _vec(tuple(b[k] if za >> k & 1 else a[k] if zb >> k & 1 else a[k] + b[k] for k in range(3)),
+                    za & zb, (self.o & zb) | (other.o & za))
 
     def __sub__(self, other: Vec) -> Vec:
-        return Vec(a - b for a, b in zip(self.x, other.x))
+        a, b = self.x, other.x
+        za, zb = self.z, other.z
+        if not (za | zb):
+            return _vec((a[0] - b[0], a[1] - b[1], a[2] - b[2]))
+        return _vec(tuple(a[k] if zb >> k & 1 else -b[k] if za >> k & 1 else a[k] - b[k] for k in range(3)),
+                    za & zb, self.o & zb)
 
     def __neg__(self) -> Vec:
-        return Vec(-a for a in self.x)
+        a, z = self.x, self.z
+        if not z:
+            return _vec((-a[0], -a[1], -a[2]))
+        return _vec(tuple(a[k] if z >> k & 1 else -a[k] for k in range(3)), z)
 
     def __mul__(self, s: Scalar) -> Vec:
-        return Vec(a * s for a in self.x)
+        a, z, o = self.x, self.z, self.o
+        if not (z | o):
+            return _vec((a[0] * s, a[1] * s, a[2] * s))
+        return _vec(tuple(a[k] if z >> k & 1 else s if o >> k & 1 else a[k] * s for k in range(3)), z)
 
     __rmul__ = __mul__
 
     def dot(self, other: Vec) -> Scalar:
         a, b = self.x, other.x
-        return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+        za, zb = self.z, other.z
+        if not (za | zb | self.o | other.o):
+            return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+        return _sum([_product(a[k], b[k], self.o >> k & 1, other.o >> k & 1) for k in range(3)
+                     if not (za >> k & 1 or zb >> k & 1)], a[_first(za)] if za else b[_first(zb)])
 
     def cross(self, other: Vec) -> Vec:
         a, b = self.x, other.x
-        return Vec((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
+        za, zb, oa, ob = self.z, other.z, self.o, other.o
+        if not (za | zb | oa | ob):
+            return _vec((a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]))
+        zero = a[_first(za)] if za else b[_first(zb)] if zb else None
+        out, z = [], 0
+        for k, (i, j) in enumerate(((1, 2), (2, 0), (0, 1))):      # (a × b)_k = a_i b_j − a_j b_i
+            plus = None if (za >> i | zb >> j) & 1 else _product(a[i], b[j], oa >> i & 1, ob >> j & 1)
+            minus = None if (za >> j | zb >> i) & 1 else _product(a[j], b[i], oa >> j & 1, ob >> i & 1)
+            if plus is None and minus is None:
+                out.append(zero)
+                z |= 1 << k
+            else:
+                out.append(-minus if plus is None else plus if minus is None else plus - minus)
+        return _vec(tuple(out), z)
 
     def map(self, f: Callable[[Scalar], Scalar]) -> Vec:
-        return Vec(f(a) for a in self.x)
+        a = self.x
+        return Vec((f(a[0]), f(a[1]), f(a[2])))
 
     def __repr__(self) -> str:
         return f"Vec{self.x!r}"
 
 
-class Mat:
-    """A 3×3 matrix of backend scalars, row-major: ``A @ v``, ``A @ B``, ``A.T``."""
+def _first(mask: int) -> int:
+    """The lowest set bit's position (of a non-zero mask)."""
+    return (mask & -mask).bit_length() - 1
 
-    __slots__ = ("rows",)
+
+def _product(x, y, x_is_one: int, y_is_one: int):
+    """``x y``, not built when a factor is a backend's one."""
+    return y if x_is_one else x if y_is_one else x * y
+
+
+def _vec(x: tuple, z: int = 0, o: int = 0) -> Vec:
+    """A :class:`Vec` of a 3-tuple made here, with its masks of zeros and ones (not checked again)."""
+    v = object.__new__(Vec)
+    v.x, v.z, v.o = x, z, o
+    return v
+
+
+class Mat:
+    """A 3×3 matrix of backend scalars, row-major: ``A @ v``, ``A @ B``, ``A.T`` (written out entry by entry; zeros
+    and ones marked as in :class:`Vec`, bit ``3 r + k`` for entry ``(r, k)``)."""
+
+    __slots__ = ("rows", "z", "o")
 
     def __init__(self, rows: Iterable[Iterable[Scalar]]):
         self.rows = tuple(tuple(r) for r in rows)
+        self.z, self.o = _masks(e for r in self.rows for e in r)
 
     @property
     def T(self) -> Mat:
-        return Mat(zip(*self.rows))
+        (a, b, c), (d, e, f), (g, h, i) = self.rows
+        return _mat(((a, d, g), (b, e, h), (c, f, i)), _transposed(self.z), _transposed(self.o))
 
     def __matmul__(self, other):
+        rows, zr, orr = self.rows, self.z, self.o
         if isinstance(other, Vec):
-            return Vec(r[0] * other.x[0] + r[1] * other.x[1] + r[2] * other.x[2] for r in self.rows)
-        cols = list(zip(*other.rows))
-        return Mat((r[0] * c[0] + r[1] * c[1] + r[2] * c[2] for c in cols) for r in self.rows)
+            v, zv, ov = other.x, other.z, other.o
+            if not (zr | orr | zv | ov):
+                (a, b, c), (d, e, f), (g, h, i) = rows
+                x, y, z = v
+                return _vec((a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z))
+            zero = _zero_of(rows, zr, v, zv)
+            out, zo, oo = [], 0, 0
+            for r in range(3):
+                entry, one = _row_times(rows[r], (zr >> 3 * r) & 7, (orr >> 3 * r) & 7, v, zv, ov, zero)
+                out.append(entry)
+                zo |= (entry is zero) << r
+                oo |= one << r
+            return _vec(tuple(out), zo, oo)
+        cols = tuple(zip(*other.rows))
+        zc, oc = _transposed(other.z), _transposed(other.o)
+        if not (zr | orr | zc | oc):
+            (a, b, c), (d, e, f), (g, h, i) = rows
+            (A, D, G), (B, E, H), (C, F, K) = cols
+            return _mat(((a * A + b * D + c * G, a * B + b * E + c * H, a * C + b * F + c * K),
+                         (d * A + e * D + f * G, d * B + e * E + f * H, d * C + e * F + f * K),
+                         (g * A + h * D + i * G, g * B + h * E + i * H, g * C + h * F + i * K)))
+        zero = _zero_of(rows, zr, other.rows[0] + other.rows[1] + other.rows[2], other.z)
+        out, zo, oo = [], 0, 0
+        for r in range(3):
+            row = []
+            for k in range(3):
+                entry, one = _row_times(rows[r], (zr >> 3 * r) & 7, (orr >> 3 * r) & 7, cols[k],
+                                        (zc >> 3 * k) & 7, (oc >> 3 * k) & 7, zero)
+                row.append(entry)
+                zo |= (entry is zero) << (3 * r + k)
+                oo |= one << (3 * r + k)
+            out.append(tuple(row))
+        return _mat(tuple(out), zo, oo)
 
     def __getitem__(self, ij):
         i, j = ij
         return self.rows[i][j]
 
     def map(self, f: Callable[[Scalar], Scalar]) -> Mat:
-        return Mat((f(a) for a in r) for r in self.rows)
+        return Mat(tuple((f(r[0]), f(r[1]), f(r[2])) for r in self.rows))
 
     def __repr__(self) -> str:
         return f"Mat{self.rows!r}"
+
+
+def _transposed(mask: int) -> int:
+    """A 3×3 mask (bit ``3 r + k``) of the transposed matrix."""
+    out = 0
+    for r in range(3):
+        for k in range(3):
+            if mask >> (3 * r + k) & 1:
+                out |= 1 << (3 * k + r)
+    return out
+
+
+def _zero_of(a: tuple, za: int, b: tuple, zb: int):
+    """A backend zero from the marked entries (``a`` rows of a matrix, ``b`` a vector or a flattened matrix), or
+    ``None`` when nothing is marked zero (then no entry of a product can be a structural zero)."""
+    if za:
+        k = _first(za)
+        return a[k // 3][k % 3]
+    if zb:
+        return b[_first(zb)]
+    return None
+
+
+def _row_times(row: tuple, zr: int, orr: int, v: tuple, zv: int, ov: int, zero) -> tuple[Scalar, int]:
+    """``row · v`` with the marked zeros and ones of both (3-bit masks), and whether it is a known one."""
+    terms, ones = [], 0
+    for k in range(3):
+        if (zr | zv) >> k & 1:
+            continue
+        terms.append(_product(row[k], v[k], orr >> k & 1, ov >> k & 1))
+        ones += orr >> k & ov >> k & 1
+    return _sum(terms, zero), int(len(terms) == 1 and ones == 1)
+
+
+def _mat(rows: tuple, z: int = 0, o: int = 0) -> Mat:
+    """A :class:`Mat` of three 3-tuples made here, with its masks (not checked again)."""
+    m = object.__new__(Mat)
+    m.rows, m.z, m.o = rows, z, o
+    return m
 
 
 def vec(backend: Backend, v) -> Vec:
@@ -235,6 +401,15 @@ def axis_rotation(backend: Backend, axis: Vec, c: Scalar, s: Scalar) -> Mat:
     ``z`` is the familiar ``[[c, −s, 0], [s, c, 0], [0, 0, 1]]``.
     """
     x, y, z = axis.x
+    if axis.o and not axis.o & (axis.o - 1) and axis.z == 0b111 ^ axis.o:     # a unit coordinate axis, marked
+        zero, one = axis.x[_first(axis.z)], axis.x[_first(axis.o)]
+        k = _first(axis.o)                                  # the axis; (i, j) the plane it turns, i → j
+        i, j = (k + 1) % 3, (k + 2) % 3
+        entries = [[zero] * 3 for _ in range(3)]
+        entries[k][k] = one
+        entries[i][i] = entries[j][j] = c
+        entries[i][j], entries[j][i] = -s, s
+        return Mat(entries)
     k = 1 - c
     return Mat((
         (c + k * x * x, k * x * y - s * z, k * x * z + s * y),

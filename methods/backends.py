@@ -13,7 +13,7 @@ from sympy.core.parameters import distribute
 
 from eombench.graph import casadi_reader, symengine_reader, sympy_reader
 from eombench.graph.dag import map_shared
-from eombench.methods.algebra import Backend, BackendLimitation
+from eombench.methods.algebra import Backend, BackendLimitation, register_constants
 
 
 class SympyBackend(Backend):
@@ -21,6 +21,7 @@ class SympyBackend(Backend):
 
     name = "sympy"
     exact = True
+    register_constants(sp.S.Zero, sp.S.One)
 
     def symbols(self, prefix, n):
         return list(sp.symbols(f"{prefix}1:{n + 1}", real=True)) if n else []
@@ -125,10 +126,12 @@ class SymEngineBackend(Backend):
 
     name = "symengine"
     exact = True
+    _constants: dict = {}
+    """Every constant made, shared by all instances (SymEngine numbers are immutable): ``constant(0)`` and
+    ``constant(1)`` are one object each, which :class:`~eombench.methods.algebra.Vec` knows."""
 
     def __init__(self):
         self._se, self._reader = symengine, symengine_reader
-        self._constants: dict = {}
 
     def symbols(self, prefix, n):
         return [self._se.Symbol(f"{prefix}{k}") for k in range(1, n + 1)]
@@ -176,6 +179,10 @@ class CasadiBackend(Backend):
 
     name = "casadi"
     exact = False
+    _numbers: dict = {}
+    """Every numeric constant made, shared by all instances (an ``SX`` constant is never changed in place):
+    ``constant(0)`` and ``constant(1)`` are one object each, which :class:`~eombench.methods.algebra.Vec` knows.
+    A constant with a robot parameter in it is this instance's (its ``SX`` symbols are)."""
 
     def __init__(self):
         self._ca, self._reader = casadi, casadi_reader
@@ -193,9 +200,11 @@ class CasadiBackend(Backend):
 
     def _constant(self, value):
         key = (type(value), value)
-        found = self._constants.get(key)
+        cache = self._numbers if isinstance(value, (int, float)) or getattr(value, "is_Number", False) \
+            else self._constants
+        found = cache.get(key)
         if found is None:
-            found = self._constants[key] = self._from_sympy(value)
+            found = cache[key] = self._from_sympy(value)
         return found
 
     def _from_sympy(self, value):
@@ -272,6 +281,9 @@ class CasadiBackend(Backend):
     def graph(self, exprs):
         return self._reader.from_casadi([self._ca.SX(e) for e in exprs])
 
+
+for _backend in (SymEngineBackend(), CasadiBackend()):
+    register_constants(_backend.constant(0), _backend.constant(1))
 
 BACKENDS: dict[str, type[Backend]] = {"sympy": SympyBackend, "symengine": SymEngineBackend, "casadi": CasadiBackend}
 

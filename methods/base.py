@@ -87,8 +87,9 @@ class Formed:
     intermediates: dict[str, Any] = field(default_factory=dict)
     seconds: float = float("nan")
     mhg: MHG | None = None
-    """``M``, ``h``, ``g`` as the tool formed them, where it forms those terms itself (a peer of the ``mhg``
-    target); a method's are read off its equations by the harness."""
+    """``M``, ``h``, ``g`` as the method (or tool) formed them, where its own procedure forms those terms itself
+    (the composite rigid bodies always; Newton–Euler asked for the ``mhg`` target; a peer of that target); else
+    ``None``, and the harness reads them off the equations.  The harness checks them against that read-off."""
 
     @property
     def forms_canonical(self) -> bool:
@@ -134,18 +135,27 @@ class FormationMethod(abc.ABC):
     name: str = ""
     title: str = ""
     equations: tuple[str, ...] = ()
+    own_routes: tuple[str, ...] = ()
+    """The targets whose terms the method forms by a route of its own rather than the harness's read-off of its
+    equations (``"mhg"``: ``M``, ``h``, ``g`` in :attr:`Formed.mhg`), by :meth:`_form_for` or in :meth:`_form`."""
     handout_order: float | None = None
     """Where the teaching page (``eombench demo``) puts the method by default, in the handout's order (the
     general laws 1, d'Alembert 2, Lagrange 3, Newton–Euler 4); ``None``: shown only when asked for
     (``demo --methods``)."""
 
-    def form(self, robot: Robot, backend: Backend | str = "sympy") -> Formed:
-        """Form the equations of motion of ``robot`` on ``backend``."""
+    def form(self, robot: Robot, backend: Backend | str = "sympy", target: str = "canonical") -> Formed:
+        """Form the equations of motion of ``robot`` on ``backend``.
+
+        ``target`` names the terms the caller will read: ``canonical`` (``a``, ``Γ``, ``Q``), ``mhg`` (``M``,
+        ``h``, ``g``) or ``tau`` (the inverse dynamics).  A method with its own route to a target's terms
+        (:meth:`_form_for`) forms them by it; every other formation is :meth:`_form`'s."""
 
         backend = get_backend(backend)
         start = time.perf_counter()
         with backend.formation_context():
-            formed = self._form(robot, backend)
+            formed = self._form_for(robot, backend, target) if target in self.own_routes else None
+            if formed is None:
+                formed = self._form(robot, backend)
         formed.seconds = time.perf_counter() - start
         if len(formed.residuals) != robot.dof:
             raise RuntimeError(f"method '{self.name}' formed {len(formed.residuals)} equations for a robot "
@@ -155,6 +165,11 @@ class FormationMethod(abc.ABC):
     @abc.abstractmethod
     def _form(self, robot: Robot, backend: Backend) -> Formed:
         """The method's own procedure (see the module docstring for the target)."""
+
+    def _form_for(self, robot: Robot, backend: Backend, target: str) -> Formed | None:
+        """The method's own route to the terms of ``target``, one of :attr:`own_routes` (``mhg``:
+        :attr:`Formed.mhg` with its equations), or ``None`` where :meth:`_form` forms them already."""
+        return None
 
     def steps(self, formed: Formed) -> list[Step]:
         """The method's own derivation of ``formed`` (formed on sympy, for a parametric robot), step by step in
@@ -166,7 +181,8 @@ class FormationMethod(abc.ABC):
         return []
 
     def describe(self) -> dict:
-        return {"name": self.name, "title": self.title, "equations": list(self.equations)}
+        return {"name": self.name, "title": self.title, "equations": list(self.equations),
+                "own_routes": list(self.own_routes)}
 
     def __repr__(self) -> str:
         return f"<method {self.name}: {self.title}>"

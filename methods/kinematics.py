@@ -10,7 +10,8 @@ of body ``i`` in its parent (for the recursive method).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from functools import cached_property
 
 from eombench.methods.algebra import Backend, Mat, Vec, axis_rotation, mat, vec
 from eombench.robots.constraints import JointCoupling, Weld, vee_skew
@@ -44,8 +45,10 @@ class BodyFrame:
     """Body ``i`` of the chain, its geometry and inertia.
 
     Local quantities (``R_local``, ``p_local``, ``axis_local``, ``com_local``,
-    ``inertia_local``) are in the body's own frame or its parent's; the others
-    are in the world frame.
+    ``inertia_local``) are in the body's own frame or its parent's, formed with the frame; the world
+    quantities (``R``, ``position``, ``origin``, ``axis``, ``com``, ``inertia``) are formed when a method first
+    asks for them (and once): a recursion in body axes (Newton–Euler, the composite bodies) never builds the
+    world rotations and the world inertias ``R J Rᵀ``, the longest expressions of the kinematics.
     """
 
     index: int
@@ -58,13 +61,42 @@ class BodyFrame:
     axis_local: Vec       # joint axis in the body frame
     com_local: Vec        # C_i in the body frame
     inertia_local: Mat    # J_Ci in the body frame
+    joint_origin: Vec     # the joint frame's origin in the parent frame (before motion)
+    joint_axis: Vec       # the joint axis in the parent frame (fixed there)
+    parent_frame: BodyFrame | None = field(default=None, repr=False, compare=False)
+
     # world
-    R: Mat                # body frame -> world
-    position: Vec         # origin of the body frame
-    origin: Vec           # o_i: a point of joint axis i (the joint frame origin before motion)
-    axis: Vec             # e_i: unit joint axis
-    com: Vec              # r_i: position of the centre of mass C_i
-    inertia: Mat          # J_Ci in world axes
+    @cached_property
+    def R(self) -> Mat:
+        """Body frame -> world."""
+        return self.R_local if self.parent_frame is None else self.parent_frame.R @ self.R_local
+
+    @cached_property
+    def position(self) -> Vec:
+        """The origin of the body frame."""
+        up = self.parent_frame
+        return self.p_local if up is None else up.position + up.R @ self.p_local
+
+    @cached_property
+    def origin(self) -> Vec:
+        """``o_i``: a point of joint axis ``i`` (the joint frame origin before motion)."""
+        up = self.parent_frame
+        return self.joint_origin if up is None else up.position + up.R @ self.joint_origin
+
+    @cached_property
+    def axis(self) -> Vec:
+        """``e_i``: the unit joint axis."""
+        return self.joint_axis if self.parent_frame is None else self.parent_frame.R @ self.joint_axis
+
+    @cached_property
+    def com(self) -> Vec:
+        """``r_i``: the position of the centre of mass ``C_i``."""
+        return self.position + self.R @ self.com_local
+
+    @cached_property
+    def inertia(self) -> Mat:
+        """``J_Ci`` in world axes, ``R_i J_i R_iᵀ``."""
+        return self.R @ self.inertia_local @ self.R.T
 
 
 def forward_kinematics(robot: Robot, backend: Backend, q: list) -> list[BodyFrame]:
@@ -86,25 +118,11 @@ def forward_kinematics(robot: Robot, backend: Backend, q: list) -> list[BodyFram
         else:
             R_local = R0
             p_local = p0 + (R0 @ axis_local) * q[i]
-        axis0 = R0 @ axis_local                      # the axis in the parent frame, fixed there
-        if parent is None:
-            R, p = R_local, p_local
-            origin, axis = p0, axis0
-        else:
-            R_parent, p_parent = frames[parent].R, frames[parent].position
-            R = R_parent @ R_local
-            p = p_parent + R_parent @ p_local
-            origin = p_parent + R_parent @ p0
-            axis = R_parent @ axis0
-        com_local = vec(backend, link.com)
-        inertia_local = mat(backend, link.inertia)
         frames.append(BodyFrame(
             index=i, parent=parent, revolute=joint.is_revolute, mass=backend.constant(link.mass),
-            R_local=R_local, p_local=p_local, axis_local=axis_local, com_local=com_local,
-            inertia_local=inertia_local,
-            R=R, position=p, origin=origin, axis=axis, com=p + R @ com_local,
-            inertia=R @ inertia_local @ R.T,
-        ))
+            R_local=R_local, p_local=p_local, axis_local=axis_local, com_local=vec(backend, link.com),
+            inertia_local=mat(backend, link.inertia), joint_origin=p0, joint_axis=R0 @ axis_local,
+            parent_frame=None if parent is None else frames[parent]))
     return frames
 
 

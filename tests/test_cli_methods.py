@@ -47,7 +47,7 @@ def test_methods_json_lists_every_method_with_its_availability():
     peers = [r for r in rows if r["kind"] == "peer"]
     assert len(methods) + len(peers) == len(rows)
     for row in methods:
-        assert set(row) == {"name", "title", "equations", "origin", "available", "error", "kind"}
+        assert set(row) == {"name", "title", "equations", "own_routes", "origin", "available", "error", "kind"}
         assert isinstance(row["equations"], list) and isinstance(row["available"], bool)
         assert (row["error"] is None) == row["available"]
     for row in peers:

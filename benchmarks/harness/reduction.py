@@ -492,6 +492,40 @@ def _own_coriolis_check(formed: Formed, points: ExactPoints, n: int, reduced: Ca
     return Check(formed.method, "own C = Γ q̇ (10.6)", True)
 
 
+def own_mhg_check(formed: Formed, points: ExactPoints, n: int, reduced: Canonical, rng: np.random.Generator,
+                  name: str = "own M, h, g equal the reduction") -> Check:
+    """The method's own ``M``, ``h``, ``g`` (:attr:`Formed.mhg`) against the reduction ``reduced`` (of these
+    equations, or of the same method's :meth:`~eombench.methods.base.FormationMethod._form` where ``formed`` came
+    by another route), exactly: ``M_γα = a_αγ``, ``h_γ = ΣΣ Γ^s_αβ,γ q̇^α q̇^β`` at a random rational ``q̇``
+    with no zero component, ``g_γ = −Q_γ``."""
+    zero = _rational(0)
+    terms = formed.mhg
+    graph = formed.backend.graph([e for row in terms.M for e in row] + list(terms.h) + list(terms.g))
+    r = [_rational(Fraction(int(rng.choice((-1, 1)) * rng.integers(1, 10)), int(rng.integers(1, 6)))) for _ in range(n)]
+    rest = np.zeros((1, n), dtype=object) + zero
+    m = formed.robot.constraint_rows
+    probes = _ProbeSet(np.array([r], dtype=object), rest, rest.copy(), {},
+                       np.zeros((1, m), dtype=object) + zero if m else None)
+    out = _evaluate_exact(graph, points, probes, n)[:, :, 0]          # (n² + 2n, S)
+    for s in range(points.count):
+        for g in range(n):
+            for al in range(n):
+                if out[g * n + al, s] != reduced.a[s, al, g]:
+                    return Check(formed.method, name, False,
+                                 f"M[{g},{al}] is {float(out[g * n + al, s]):.17g}, a[{al},{g}] of the reduction "
+                                 f"{float(reduced.a[s, al, g]):.17g} at {points.describe(s)}")
+            expected = sum((reduced.gamma[s, al, be, g] * r[al] * r[be] for al in range(n) for be in range(n)), zero)
+            if out[n * n + g, s] != expected:
+                return Check(formed.method, name, False,
+                             f"h[{g}] at a random q̇ is {float(out[n * n + g, s]):.17g}, ΣΣ Γ q̇ q̇ of the reduction "
+                             f"{float(expected):.17g} at {points.describe(s)}")
+            if out[n * n + n + g, s] != -reduced.Q[s, g]:
+                return Check(formed.method, name, False,
+                             f"g[{g}] is {float(out[n * n + n + g, s]):.17g}, −Q[{g}] of the reduction "
+                             f"{float(-reduced.Q[s, g]):.17g} at {points.describe(s)}")
+    return Check(formed.method, name, True)
+
+
 def _compare(label_a: str, label_b: str, x: Canonical, y: Canonical, points: ExactPoints) -> tuple[bool, float, str]:
     """Exact comparison entry by entry: ``(equal, max relative error, first difference)``."""
     worst, first = 0.0, ""
@@ -554,6 +588,8 @@ def reduce_formed(formed: Formed, points: ExactPoints, seed: int = 0) -> Reducti
         result.checks.append(Check(name, f"own {terms} equal the reduction", equal, first))
     if formed.coriolis_matrix is not None:
         result.checks.append(_own_coriolis_check(formed, points, n, canonical, rng))
+    if formed.mhg is not None:
+        result.checks.append(own_mhg_check(formed, points, n, canonical, rng))
     result.checks.extend(identities(name, formed, canonical, points))
     return result
 
@@ -626,7 +662,8 @@ def agreement(x: Reduction, y: Reduction, points: ExactPoints) -> dict:
     return {"a": x.method, "b": y.method, "equal": equal, "max_rel_error": worst, "detail": first}
 
 
-__all__ = ["Canonical", "Check", "ExactPoints", "Reduction", "agreement", "exact_points", "identities", "reduce_formed"]
+__all__ = ["Canonical", "Check", "ExactPoints", "Reduction", "agreement", "exact_points", "identities",
+           "own_mhg_check", "reduce_formed"]
 
 
 # ---------------------------------------------------------------------------

@@ -72,6 +72,12 @@ def _child(conn, method_name: str, robot, points, q_states, backend: str, consis
         formed = method.form(robot.exact(), backend)
         start = time.perf_counter()
         reduced = reduction.reduce_formed(formed, points)
+        if "mhg" in method.own_routes and formed.mhg is None and reduced.canonical is not None:
+            # the method's own route to M, h, g (another formation) against the reduction of its equations
+            routed = method.form(robot.exact(), backend, target="mhg")
+            reduced.checks.append(reduction.own_mhg_check(routed, points, robot.dof, reduced.canonical,
+                                                          np.random.default_rng(7919),
+                                                          "its route to M, h, g equals the reduction"))
         numeric = reduction.float_canonical(formed, q_states)
         reduced.checks.append(reduction.positive_definite(method_name, numeric))
         outcome = MethodOutcome(method_name, "ok", formed.seconds, reduce_seconds=float("nan"),

@@ -63,7 +63,7 @@ def form_cell(spec: dict) -> Formation:
     if peer:
         formation.check_applicable(robot, target)       # before the clock: the peer's probes are not its formation
     begin_formation()
-    formed = formation.form(robot, spec["backend"], target=target) if peer else formation.form(robot, spec["backend"])
+    formed = formation.form(robot, spec["backend"], target=target)
     out: dict = {"dof": robot.dof, "target": target, "terms": TERMS[target], "equations_s": formed.seconds}
     if robot.constraints:
         out["mobility"] = robot.mobility

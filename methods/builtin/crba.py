@@ -53,6 +53,11 @@ too: ``Q_γ = z·(h^c_γ × g_γ)`` (revolute) or ``z·(m^c_γ g_γ)`` (prismati
 with ``g_γ`` the gravity vector in body ``γ``'s axes.  The method forms ``a``
 and ``Q``, not ``Γ``: the harness reads ``Γ`` off the residuals.
 
+Asked for ``M``, ``h``, ``g`` (the ``mhg`` target), the method gives its own, as
+Drake's ``CalcMassMatrix``, ``CalcBiasTerm`` and gravity terms are formed:
+``M = aᵀ``, ``h = C(q, q̇) q̇`` by the same pass without gravity, ``g = −Q``; its
+equations are then ``Σ a q̈ + h − Q − τ = 0``.
+
 Where the paths to the base are long (mean length above :data:`WORLD_AXES_DEPTH`) the column
 ``F`` is moved once to world axes about the world origin and projected there on each joint
 of its path, ``a_αγ = S_γ·F``, ``S_γ = (u_γ, o_γ × u_γ)`` — one transform per body instead of
@@ -78,9 +83,9 @@ with ``İ^c`` the rate of the subtree's inertia (``ḣ = m ċ``, ``Ī̇ = [ω]�
 per body) and ``H^c`` its momentum.  The harness checks it exactly against ``Γ`` of the reduction.
 
 Constraints (10.40): the cut's force ``F_c`` at the point ``P`` of body ``i``
-and its couple ``M_c`` (world axes, linear in ``λ``) load the bias pass as
-external loads, ``f^e_i = R_iᵀ F_c`` and ``n^e_i = R_iᵀ(M_c + (r_P − o_i) × F_c)``
-about the body origin, so that ``E`` carries ``−λ_ν ∂f^ν/∂q^γ``.
+and its couple ``M_c`` (world axes, linear in ``λ``) are external loads,
+``f^e_i = R_iᵀ F_c`` and ``n^e_i = R_iᵀ(M_c + (r_P − o_i) × F_c)`` about the body
+origin, carried to the base by the inward pass, so that ``E`` carries ``−λ_ν ∂f^ν/∂q^γ``.
 
 Cost: one inertia transform per body, one force transform per pair (body,
 ancestor) and one projection per pair — ``O(n d)`` for a tree of depth ``d`` —
@@ -116,7 +121,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from eombench.methods.algebra import Backend, Mat, Vec
-from eombench.methods.base import FormationMethod, Formed
+from eombench.methods.base import MHG, FormationMethod, Formed
 from eombench.methods.kinematics import BodyFrame, Coordinates, coordinates, cut_reactions, forward_kinematics, gravity
 from eombench.methods.steps import Quantity, Step, constrained, describe_cuts, matrix, per_coordinate, unique, vector
 from eombench.robots.model import Robot
@@ -395,14 +400,15 @@ def gravity_forces(s: Sparse, placements: list[Placement], composite: list[Inert
     return Q, g_body
 
 
-def bias_forces(s: Sparse, placements: list[Placement], own: list[Inertia], g: Vec, qd: list,
+def bias_forces(s: Sparse, placements: list[Placement], own: list[Inertia], qd: list, base_acceleration: Vec,
                 external: list[tuple[int, Vec, Vec]]) -> tuple[list, dict]:
-    """``C(q, q̇) q̇ + g(q)`` (with the external loads ``(i, f^e, n^e)``: ``− λ_ν ∂f^ν/∂q^γ``): Newton–Euler at
-    ``q̈ = 0`` in body axes, about each body's origin; gravity as the acceleration ``v̇_0 = −g`` of the base."""
+    """Newton–Euler at ``q̈ = 0`` in body axes, about each body's origin, with the base's acceleration
+    ``v̇_0`` (``−g``: ``C(q, q̇) q̇ + g(q)``; a structural zero: ``h = C(q, q̇) q̇`` alone) and the external loads
+    ``(i, f^e, n^e)`` (``− λ_ν ∂f^ν/∂q^γ``)."""
     omega, omega_dot, v_dot, f, n = [], [], [], [], []
     for j in placements:                                           # outward: ω_i, ω̇_i, v̇_i of the body origin
         i, R, p, z = j.index, j.R, j.p, j.z
-        w_p, wd_p, vd_p = (s.zero_vec, s.zero_vec, s.neg(g)) if j.parent is None else \
+        w_p, wd_p, vd_p = (s.zero_vec, s.zero_vec, base_acceleration) if j.parent is None else \
             (omega[j.parent], omega_dot[j.parent], v_dot[j.parent])
         w_in = s.apply_T(R, w_p)
         wd = s.apply_T(R, wd_p)
@@ -423,12 +429,27 @@ def bias_forces(s: Sparse, placements: list[Placement], own: list[Inertia], g: V
             "n_body(i)": list(n)}
     for i, f_e, n_e in external:                                   # (10.40) the cuts' reactions
         f[i], n[i] = s.minus(f[i], f_e), s.minus(n[i], n_e)
-    for j in reversed(placements):                                 # inward: the joint forces
+    joint = joint_forces(s, placements, f, n)
+    return joint, {**body, "f(i)": f, "n(i)": n}
+
+
+def joint_forces(s: Sparse, placements: list[Placement], f: list, n: list) -> list:
+    """The inward pass in place, ``f_p += R f``, ``n_p += R n + p × R f``, and each joint's share ``Sᵀ (n, f)``."""
+    for j in reversed(placements):
         if j.parent is not None:
             n_parent, f_parent = to_parent(s, j, n[j.index], f[j.index])
             f[j.parent] = s.plus(f[j.parent], f_parent)
             n[j.parent] = s.plus(n[j.parent], n_parent)
-    return [along(s, j, n[j.index], f[j.index]) for j in placements], {**body, "f(i)": f, "n(i)": n}
+    return [along(s, j, n[j.index], f[j.index]) for j in placements]
+
+
+def reaction_forces(s: Sparse, placements: list[Placement], external: list[tuple[int, Vec, Vec]]) -> list:
+    """(10.40) ``λ_ν ∂f^ν/∂q^γ``: the generalized forces of the cuts' loads ``(i, f^e, n^e)`` (body axes, about the
+    body origin), carried to the base by the inward pass; ``None`` everywhere without cuts."""
+    f, n = [s.zero_vec] * len(placements), [s.zero_vec] * len(placements)
+    for i, f_e, n_e in external:
+        f[i], n[i] = s.plus(f[i], f_e), s.plus(n[i], n_e)
+    return joint_forces(s, placements, f, n) if external else [None] * len(placements)
 
 
 # -- the Coriolis matrix: spatial vectors in world axes about the world origin ------------------------------------
@@ -529,8 +550,18 @@ class Method(FormationMethod):
     name = "crba"
     title = "Composite rigid bodies (Walker–Orin): a from the subtrees' inertias, the rest by Newton–Euler at q̈ = 0"
     equations = ("10.8", "10.9", "10.10", "10.40")
+    own_routes = ("mhg",)
 
     def _form(self, robot: Robot, backend: Backend) -> Formed:
+        return self._composite(robot, backend, own_mhg=False)
+
+    def _form_for(self, robot: Robot, backend: Backend, target: str) -> Formed | None:
+        """``M = aᵀ``, ``h`` by the pass at ``q̈ = 0`` without gravity, ``g = −Q`` of the composite bodies."""
+        return self._composite(robot, backend, own_mhg=True)
+
+    def _composite(self, robot: Robot, backend: Backend, own_mhg: bool) -> Formed:
+        """The formation; with ``own_mhg`` the bias is ``h − Q`` (``M``, ``h``, ``g`` apart, the ``mhg`` target),
+        else one pass at ``q̈ = 0`` with gravity (the smaller equations, every other target)."""
         nq = robot.dof
         x = coordinates(backend, nq, robot.constraint_rows)
         bodies = forward_kinematics(robot, backend, x.q)
@@ -545,7 +576,12 @@ class Method(FormationMethod):
         a, columns = metric_tensor(s, placements, composite, (bodies, axes) if world else None)   # (10.8)
         Q, g_body = gravity_forces(s, placements, composite, g)              # (10.10)
         external = external_loads(s, robot, backend, bodies, x)              # (10.40)
-        bias, passes = bias_forces(s, placements, own, g, x.qd, external)    # C q̇ + g (− λ ∂f/∂q)
+        if own_mhg:
+            h, passes = bias_forces(s, placements, own, x.qd, s.zero_vec, [])       # C q̇
+            reaction = reaction_forces(s, placements, external)                    # λ_ν ∂f^ν/∂q^γ
+            bias = [s.sub(s.sub(h[k], Q[k]), reaction[k]) for k in range(nq)]       # C q̇ + g − λ ∂f/∂q
+        else:
+            bias, passes = bias_forces(s, placements, own, x.qd, s.neg(g), external)   # C q̇ + g (− λ ∂f/∂q)
 
         # (10.9) E_γ = Σ_α a_αγ q̈^α + C q̇ + g − τ_γ
         residuals = [s.out(s.add(*(s.mul(a[alpha][gamma], x.qdd[alpha]) for alpha in range(nq)), bias[gamma]))
@@ -562,10 +598,13 @@ class Method(FormationMethod):
         if external:
             intermediates["external (i, f_e, n_e)"] = [(i, s.out_vec(f_e), s.out_vec(n_e))
                                                        for i, f_e, n_e in external]
+        metric = [[s.out(e) for e in row] for row in a]
+        forces = [s.out(e) for e in Q]
         return Formed(
             method=self.name, robot=robot, backend=backend, coordinates=x, residuals=residuals,
-            metric_tensor=[[s.out(e) for e in row] for row in a], christoffel=None,
-            generalized_forces=[s.out(e) for e in Q], intermediates=intermediates,
+            metric_tensor=metric, christoffel=None, generalized_forces=forces, intermediates=intermediates,
+            mhg=MHG([[metric[alpha][gamma] for alpha in range(nq)] for gamma in range(nq)],   # M = aᵀ, h, g = −Q
+                    [s.out(e) for e in h], [-e for e in forces]) if own_mhg else None,
             coriolis=lambda: self._coriolis(s, bodies, axes, x.qd, intermediates),                     # (10.6)
         )
 

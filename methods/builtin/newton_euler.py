@@ -37,18 +37,27 @@ The equations of motion are ``τ(q, q̇, q̈) − τ = 0``; the method
 gives no ``a``, ``Γ``, ``Q`` of its own: the harness reads them off as
 ``a = ∂τ/∂q̈``, ``Γ_αβ,γ = ½ ∂²τ_γ/∂q̇^α∂q̇^β``, ``Q = −τ(q, 0, 0)``.
 
+Asked for ``M``, ``h``, ``g`` (the ``mhg`` target), the method forms them by its own recursion, as Walker and
+Orin's first method does, instead of differentiating the full ``τ``: ``g = τ(q, 0, 0)`` by one pass with
+gravity alone, ``h = C(q, q̇) q̇`` by one pass at ``q̈ = 0`` without gravity, and column ``α`` of ``M`` by one
+pass at ``q̇ = 0``, ``q̈ = e_α``, without gravity — in which only the subtree of body ``α`` moves, so its
+outward pass starts at ``α`` and its inward pass climbs from that subtree to the base.  The equations are then
+``M q̈ + h + g − τ = 0``, and for a constrained robot they carry the cuts' reactions through the same inward pass.
+
 References
 ----------
 J. Y. S. Luh, M. W. Walker, R. P. C. Paul, "On-line computational scheme for
 mechanical manipulators", J. Dyn. Sys. Meas. Control 102 (1980) 69–76.
+M. W. Walker, D. E. Orin, "Efficient dynamic computer simulation of robotic
+mechanisms", J. Dyn. Sys. Meas. Control 104 (1982) 205–211, method 1.
 R. Featherstone, *Rigid Body Dynamics Algorithms*, Springer 2008, §5.3.
 """
 
 from __future__ import annotations
 
 from eombench.methods.algebra import Backend, Vec
-from eombench.methods.base import FormationMethod, Formed
-from eombench.methods.kinematics import coordinates, cut_reactions, forward_kinematics, gravity
+from eombench.methods.base import MHG, FormationMethod, Formed
+from eombench.methods.kinematics import BodyFrame, coordinates, cut_reactions, forward_kinematics, gravity
 from eombench.methods.steps import (
     Quantity,
     Step,
@@ -63,10 +72,155 @@ from eombench.methods.steps import (
 from eombench.robots.model import Robot
 
 
+def outward(bodies: list[BodyFrame], qd: list, qdd: list, base_acceleration: Vec, zero: Vec) -> tuple[list, ...]:
+    """The outward pass: ``ω_i``, ``ω̇_i``, ``v̇_i`` (body axes), then ``F_i = m_i v̇_Ci`` and
+    ``N_i = J_Ci ω̇_i + ω_i × J_Ci ω_i``."""
+    omega, omega_dot, v_dot, force, moment = [], [], [], [], []
+    for b in bodies:
+        i = b.index
+        R, p, z = b.R_local, b.p_local, b.axis_local
+        w_p, wd_p, vd_p = (zero, zero, base_acceleration) if b.parent is None else \
+            (omega[b.parent], omega_dot[b.parent], v_dot[b.parent])
+        w_in = R.T @ w_p                                   # parent's ω in body axes
+        vd = R.T @ (vd_p + wd_p.cross(p) + w_p.cross(w_p.cross(p)))
+        if b.revolute:
+            w = w_in + z * qd[i]
+            wd = R.T @ wd_p + w_in.cross(z) * qd[i] + z * qdd[i]
+        else:
+            w = w_in
+            wd = R.T @ wd_p
+            vd = vd + w.cross(z) * (2 * qd[i]) + z * qdd[i]
+        c = b.com_local
+        vd_c = vd + wd.cross(c) + w.cross(w.cross(c))     # acceleration of C_i
+        omega.append(w)
+        omega_dot.append(wd)
+        v_dot.append(vd)
+        force.append(vd_c * b.mass)                       # F_i = m_i v̇_Ci
+        moment.append(b.inertia_local @ wd + w.cross(b.inertia_local @ w))   # N_i
+    return omega, omega_dot, v_dot, force, moment
+
+
+# -- the passes of M, h, g: the same recursion with the quantities that vanish left out (None) ---------------------
+
+def _plus(*vs: Vec | None) -> Vec | None:
+    total = None
+    for v in vs:
+        if v is not None:
+            total = v if total is None else total + v
+    return total
+
+
+def _cross(u: Vec | None, v: Vec | None) -> Vec | None:
+    return None if u is None or v is None else u.cross(v)
+
+
+def _down(b: BodyFrame, v: Vec | None) -> Vec | None:
+    """A parent's vector in body ``i``'s axes, ``Rᵀ v``."""
+    return None if v is None else b.R_local.T @ v
+
+
+def gravity_pass(bodies: list[BodyFrame], base_acceleration: Vec) -> tuple[list, list]:
+    """``q̇ = q̈ = 0``, gravity alone: ``ω_i = ω̇_i = 0``, ``v̇_i = Rᵀ v̇_p`` (``v̇_0 = −g``), ``F_i = m_i v̇_i``,
+    and about the body origin ``n_i = c_i × F_i``."""
+    f, n, v_dot = [], [], []
+    for b in bodies:
+        vd = b.R_local.T @ (base_acceleration if b.parent is None else v_dot[b.parent])
+        v_dot.append(vd)
+        f.append(vd * b.mass)
+        n.append(b.com_local.cross(f[-1]))
+    return f, n
+
+
+def velocity_pass(bodies: list[BodyFrame], qd: list) -> tuple[list, list]:
+    """``q̈ = 0`` without gravity: the forces of the velocities alone, whose drives are ``h = C(q, q̇) q̇``."""
+    omega, omega_dot, v_dot, f, n = [], [], [], [], []
+    for b in bodies:
+        i, p, z = b.index, b.p_local, b.axis_local
+        w_p, wd_p, vd_p = (None, None, None) if b.parent is None else \
+            (omega[b.parent], omega_dot[b.parent], v_dot[b.parent])
+        w_in = _down(b, w_p)
+        vd = _down(b, _plus(vd_p, _cross(wd_p, p), _cross(w_p, _cross(w_p, p))))
+        if b.revolute:
+            w = _plus(w_in, z * qd[i])
+            wd = _plus(_down(b, wd_p), None if w_in is None else w_in.cross(z) * qd[i])
+        else:
+            w, wd = w_in, _down(b, wd_p)
+            vd = _plus(vd, None if w is None else w.cross(z) * (2 * qd[i]))
+        c = b.com_local
+        vd_c = _plus(vd, _cross(wd, c), _cross(w, _cross(w, c)))
+        omega.append(w)
+        omega_dot.append(wd)
+        v_dot.append(vd)
+        J = b.inertia_local
+        force = None if vd_c is None else vd_c * b.mass
+        f.append(force)
+        n.append(_plus(None if wd is None else J @ wd, _cross(w, None if w is None else J @ w),
+                       _cross(b.com_local, force)))
+    return f, n
+
+
+def acceleration_pass(bodies: list[BodyFrame], robot: Robot, alpha: int, one) -> tuple[list, list]:
+    """``q̇ = 0``, ``q̈ = e_α``, without gravity: only the subtree of body ``α`` moves, ``ω̇_i = Rᵀ ω̇_p (+ z)``,
+    ``v̇_i = Rᵀ (v̇_p + ω̇_p × p_i) (+ z)``, ``F_i = m_i (v̇_i + ω̇_i × c_i)``, ``n_i = J_Ci ω̇_i + c_i × F_i``; the
+    drives are column ``α`` of ``M``."""
+    omega_dot, v_dot, f, n = [None] * len(bodies), [None] * len(bodies), [None] * len(bodies), [None] * len(bodies)
+    for b in bodies:
+        i = b.index
+        if alpha not in robot.ancestors(i):
+            continue
+        p, z = b.p_local, b.axis_local
+        wd_p, vd_p = (None, None) if i == alpha else (omega_dot[b.parent], v_dot[b.parent])
+        wd = _down(b, wd_p)
+        vd = _down(b, _plus(vd_p, _cross(wd_p, p)))
+        if i == alpha:
+            if b.revolute:
+                wd = z * one
+            else:
+                vd = z * one
+        omega_dot[i], v_dot[i] = wd, vd
+        force = _plus(vd, _cross(wd, b.com_local))
+        f[i] = None if force is None else force * b.mass
+        n[i] = _plus(None if wd is None else b.inertia_local @ wd, _cross(b.com_local, f[i]))
+    return f, n
+
+
+def inward(bodies: list[BodyFrame], f: list, n: list) -> None:
+    """The inward pass in place: ``f_p = F_p + Σ_k R_k f_k``, ``n_p = n_p + Σ_k (R_k n_k + p_k × R_k f_k)``
+    (``None``: a body that carries nothing)."""
+    for b in reversed(bodies):
+        if b.parent is None or (f[b.index] is None and n[b.index] is None):
+            continue
+        f_in_parent = None if f[b.index] is None else b.R_local @ f[b.index]
+        moment = _plus(_down_to_parent(b, n[b.index]), _cross(b.p_local, f_in_parent))
+        if f[b.parent] is None and n[b.parent] is None:
+            f[b.parent], n[b.parent] = f_in_parent, moment
+        elif f_in_parent is not None and n[b.index] is not None and f[b.parent] is not None \
+                and n[b.parent] is not None:
+            f[b.parent] = f[b.parent] + f_in_parent
+            n[b.parent] = n[b.parent] + b.R_local @ n[b.index] + b.p_local.cross(f_in_parent)
+        else:
+            f[b.parent], n[b.parent] = _plus(f[b.parent], f_in_parent), _plus(n[b.parent], moment)
+
+
+def _down_to_parent(b: BodyFrame, v: Vec | None) -> Vec | None:
+    """Body ``i``'s vector in its parent's axes, ``R v``."""
+    return None if v is None else b.R_local @ v
+
+
+def drives(bodies: list[BodyFrame], f: list, n: list, zero) -> list:
+    """``τ_γ = z·n_γ`` (revolute) or ``z·f_γ`` (prismatic); zero where nothing is carried."""
+    out = []
+    for b in bodies:
+        carried = n[b.index] if b.revolute else f[b.index]
+        out.append(zero if carried is None else b.axis_local.dot(carried))
+    return out
+
+
 class Method(FormationMethod):
     name = "newton_euler"
     title = "Newton–Euler, recursive (outward kinematics, inward forces)"
     equations = ("10.1", "10.2", "10.9", "10.40")
+    own_routes = ("mhg",)
     handout_order = 4
 
     def _form(self, robot: Robot, backend: Backend) -> Formed:
@@ -74,43 +228,13 @@ class Method(FormationMethod):
         bodies = forward_kinematics(robot, backend, x.q)
         zero = Vec((backend.zero,) * 3)
 
-        # Outward pass: ω_i, ω̇_i, v̇_i, v̇_Ci, then F_i and N_i.
-        omega, omega_dot, v_dot, force, moment = [], [], [], [], []
-        base_acceleration = -gravity(robot, backend)        # v̇_0 = −g
-        for b in bodies:
-            i = b.index
-            R, p, z = b.R_local, b.p_local, b.axis_local
-            w_p, wd_p, vd_p = (zero, zero, base_acceleration) if b.parent is None else \
-                (omega[b.parent], omega_dot[b.parent], v_dot[b.parent])
-            w_in = R.T @ w_p                                   # parent's ω in body axes
-            vd = R.T @ (vd_p + wd_p.cross(p) + w_p.cross(w_p.cross(p)))
-            if b.revolute:
-                w = w_in + z * x.qd[i]
-                wd = R.T @ wd_p + w_in.cross(z) * x.qd[i] + z * x.qdd[i]
-            else:
-                w = w_in
-                wd = R.T @ wd_p
-                vd = vd + w.cross(z) * (2 * x.qd[i]) + z * x.qdd[i]
-            c = b.com_local
-            vd_c = vd + wd.cross(c) + w.cross(w.cross(c))     # acceleration of C_i
-            omega.append(w)
-            omega_dot.append(wd)
-            v_dot.append(vd)
-            force.append(vd_c * b.mass)                       # F_i = m_i v̇_Ci
-            moment.append(b.inertia_local @ wd + w.cross(b.inertia_local @ w))   # N_i
+        # Outward pass: ω_i, ω̇_i, v̇_i, v̇_Ci, then F_i and N_i; gravity as v̇_0 = −g.
+        omega, omega_dot, v_dot, force, moment = outward(bodies, x.qd, x.qdd, -gravity(robot, backend), zero)
 
         # Inward pass: joint force f_i and moment n_i, then τ_γ.
         f = list(force)
         n = [moment[b.index] + b.com_local.cross(force[b.index]) for b in bodies]
-        # (10.40) the cuts' reactions as external loads, in body axes about the body origin
-        external = []
-        for cut in cut_reactions(robot, backend, bodies, x.q, x.lam):
-            b = bodies[cut.body]
-            f_e = b.R.T @ cut.force
-            n_e = b.R.T @ (cut.moment + (cut.point - b.position).cross(cut.force))
-            f[cut.body] = f[cut.body] - f_e
-            n[cut.body] = n[cut.body] - n_e
-            external.append((cut.body, f_e, n_e))
+        external = self._external_loads(robot, backend, bodies, x, f, n)
         for b in reversed(bodies):
             if b.parent is not None:
                 f_in_parent = b.R_local @ f[b.index]
@@ -125,6 +249,49 @@ class Method(FormationMethod):
                            "F(i)": force, "N(i)": moment, "f(i)": f, "n(i)": n, "tau": tau,
                            **({"external (i, f_e, n_e)": external} if external else {})},
         )
+
+    def _form_for(self, robot: Robot, backend: Backend, target: str) -> Formed | None:
+        """``M``, ``h``, ``g`` by the recursion itself (the module docstring): ``n + 2`` passes, no derivative."""
+        nq = robot.dof
+        x = coordinates(backend, nq, robot.constraint_rows)
+        bodies = forward_kinematics(robot, backend, x.q)
+        f, n = gravity_pass(bodies, -gravity(robot, backend))                    # g = τ(q, 0, 0)
+        inward(bodies, f, n)
+        g = drives(bodies, f, n, backend.zero)
+        f, n = velocity_pass(bodies, x.qd)                                       # h = C(q, q̇) q̇
+        inward(bodies, f, n)
+        h = drives(bodies, f, n, backend.zero)
+        columns = []
+        one = backend.constant(1)
+        for alpha in range(nq):                                                  # M e_α
+            f, n = acceleration_pass(bodies, robot, alpha, one)
+            inward(bodies, f, n)
+            columns.append(drives(bodies, f, n, backend.zero))
+        M = [[columns[alpha][gamma] for alpha in range(nq)] for gamma in range(nq)]
+        # (10.40) the cuts' reactions through the same inward pass
+        f, n = [None] * nq, [None] * nq
+        external = self._external_loads(robot, backend, bodies, x, f, n)
+        inward(bodies, f, n)
+        reaction = drives(bodies, f, n, backend.zero)
+        residuals = [sum((M[gamma][alpha] * x.qdd[alpha] for alpha in range(nq)), h[gamma] + g[gamma])
+                     + reaction[gamma] - x.tau[gamma] for gamma in range(nq)]
+        return Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=residuals,
+                      mhg=MHG(M, h, g), intermediates={"M columns (α)": columns, "h": h, "g": g,
+                                                       **({"external (i, f_e, n_e)": external} if external else {})})
+
+    @staticmethod
+    def _external_loads(robot: Robot, backend: Backend, bodies: list[BodyFrame], x, f: list, n: list) -> list:
+        """(10.40) the cuts' reactions as external loads, in body axes about the body origin, taken off ``f``, ``n``
+        in place (a ``None`` entry: a body that carries nothing else); the loads ``(i, f_e, n_e)``."""
+        external = []
+        for cut in cut_reactions(robot, backend, bodies, x.q, x.lam):
+            b = bodies[cut.body]
+            f_e = b.R.T @ cut.force
+            n_e = b.R.T @ (cut.moment + (cut.point - b.position).cross(cut.force))
+            f[cut.body] = -f_e if f[cut.body] is None else f[cut.body] - f_e
+            n[cut.body] = -n_e if n[cut.body] is None else n[cut.body] - n_e
+            external.append((cut.body, f_e, n_e))
+        return external
 
     def steps(self, formed: Formed) -> list[Step]:
         """The outward recursion (ω_i, ω̇_i, v̇_i), the bodies' F_i and N_i, the inward recursion (f_i, n_i) and
