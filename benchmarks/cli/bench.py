@@ -346,8 +346,9 @@ def print_bench_summary(table, console, store_path) -> None:
             f" with the multipliers of (10.40), mobility {int(g.mobility.dropna().iloc[0])}" if constrained else "")
         out = Table(title=f"{escape(robot)} ({int(g.dof.iloc[0]) if g.dof.notna().any() else '?'} DoF): "
                           f"formation of {what}, median over repetitions",
-                    title_justify="left", caption="status: the formation (what --timeout bounds); check: the "
-                                                  "harness's check and counting, timed apart (--check-timeout)",
+                    title_justify="left", caption="status: the formation (what --timeout bounds); ÷ floor: its time "
+                                                  "over the backend's building its output once (floor_s); check: "
+                                                  "the harness's check and counting, timed apart (--check-timeout)",
                     caption_justify="left")
         extra = _TARGET_COLUMNS.get(target)
         columns = [("method", "left"), ("backend", "left"), ("status", "left"), ("equations s", "right")]
@@ -356,6 +357,9 @@ def print_bench_summary(table, console, store_path) -> None:
         columns += [("peak MB", "right")]
         if extra:
             columns += [(extra[1], "right"), (extra[2], "right")]
+        floors = "floor_ratio" in g and g.floor_ratio.notna().any()
+        if floors:
+            columns += [("÷ floor", "right")]
         columns += [("ops τ CSE", "right"), ("check", "left"), ("check s", "right"), ("equivalent", "left")]
         for column, justify in columns:
             out.add_column(column, justify=justify)
@@ -370,6 +374,8 @@ def print_bench_summary(table, console, store_path) -> None:
             cells += [_fmt(r.peak_rss_mb, ".0f")]
             if extra:
                 cells += [_ops(r.ops_before_cse), _ops(r.ops_after_cse)]
+            if floors:
+                cells += [_fmt(r.floor_ratio, ".2f")]
             cells += [_ops(r.ops_equations_after_cse), check, _fmt(r.check_s), _verdict(r.equivalent)]
             out.add_row(*cells)
         if len(g):
@@ -459,6 +465,11 @@ TargetOption = Annotated[str, typer.Option("--target", metavar="TARGETS",
                                                 "against Pinocchio), tau (the inverse dynamics τ(q, q̇, q̈), checked "
                                                 "against Pinocchio), comma-separated, or all. Rows are compared only "
                                                 "within a target.")]
+FloorOption = Annotated[bool, typer.Option("--floor/--no-floor",
+                                          help="Time each row's floor: its backend building the row's final "
+                                               "expressions once, node by node after CSE, in a fresh process "
+                                               "(floor_s; the report shows time / floor). About a second of the "
+                                               "harness's time per cell.")]
 StrictPeersOption = Annotated[bool, typer.Option("--strict-peers",
                                                  help="A peer's error or disagreement fails the run too (exit 1); "
                                                       "by default only eombench's own methods and checks decide.")]
@@ -516,6 +527,7 @@ def bench_command(
     dask: DaskOption = None,
     force: ForceOption = False,
     tol: TolOption = 1e-8,
+    floor: FloorOption = True,
     strict_peers: StrictPeersOption = False,
     quiet: QuietOption = False,
     json_output: JsonOption = False,
@@ -532,7 +544,8 @@ def bench_command(
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)
     frame, written, path = _check_and_run(bench_plan, lambda: _robots(robots), "robot", methods, backends, repeat,
                                           target, out, jobs, dask, quiet or json_output, timeout=timeout,
-                                          check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)
+                                          check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force,
+                                          floor=floor)
     table = summary(frame)
 
     def printer(console):
@@ -559,6 +572,7 @@ def scale_command(
     dask: DaskOption = None,
     force: ForceOption = False,
     tol: TolOption = 1e-8,
+    floor: FloorOption = False,
     strict_peers: StrictPeersOption = False,
     quiet: QuietOption = False,
     json_output: JsonOption = False,
@@ -577,7 +591,7 @@ def scale_command(
     frame, written, path = _check_and_run(functools.partial(scale_plan, family), lambda: sizes, "size", methods,
                                           backends, repeat, target, out, jobs, dask, quiet or json_output,
                                           timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol,
-                                          force=force)
+                                          force=force, floor=floor)
     table = scale_summary(frame)
 
     def printer(console):

@@ -73,6 +73,7 @@ from eombench.benchmarks.engines.drake_plant import (
     root_link,
 )
 from eombench.benchmarks.peers.base import Peer
+from eombench.graph.dag import ADD, CONST, MUL, POW, SIN, SYM
 from eombench.methods.backends import get_backend
 from eombench.methods.base import MHG, Formed
 from eombench.methods.kinematics import coordinates
@@ -129,6 +130,33 @@ def _cell_identity():
 def _number(value: float):
     value = float(value)
     return sp.Integer(int(value)) if value.is_integer() else sp.Float(value)
+
+
+def to_drake(graph) -> list:
+    """The outputs of an expression graph (:class:`~eombench.graph.dag.Graph`) as Drake ``Expression`` objects, each
+    node built once (a sum or a product of ``n`` arguments by ``n − 1`` of Drake's operators): the floor of a Drake
+    row (:mod:`eombench.benchmarks.runner.floor_cell`)."""
+    # Drake is optional (the peers extra): its absence makes its rows unavailable
+    from pydrake.symbolic import Expression, Variable, cos, pow, sin
+
+    built: list = [None] * graph.size
+    for k, (op, a, v) in enumerate(zip(graph.op, graph.args, graph.value)):
+        if op == ADD or op == MUL:
+            total = built[a[0]]
+            for c in a[1:]:
+                total = total + built[c] if op == ADD else total * built[c]
+            built[k] = total
+        elif op == SYM:
+            built[k] = Expression(Variable(v))
+        elif op == CONST:
+            built[k] = Expression(float(v))
+        elif op == POW:
+            built[k] = pow(built[a[0]], float(v))
+        elif op == SIN:
+            built[k] = sin(built[a[0]])
+        else:
+            built[k] = cos(built[a[0]])
+    return [built[o] for o in graph.outputs]
 
 
 def to_sympy(expressions, variables: dict):

@@ -80,7 +80,8 @@ def _tally(values) -> str:
 
 def summary(frame):
     """One row per (robot, method, backend, target): the formation's status and the check's, medians
-    over the repetitions, counts."""
+    over the repetitions, counts; ``floor_ratio``, the median of each repetition's target time over its floor
+    (``floor_s``: the backend building the row's final expressions once)."""
     frame = latest(frame)
     rows = []
     for (robot, method, backend, target), g in frame.groupby(["robot", "method", "backend", "target"], sort=False):
@@ -96,6 +97,9 @@ def summary(frame):
             "terms": next((t for t in g.get("terms", []) if isinstance(t, str) and t), ""),
             "import_s": median("import_s"),
             "seconds": seconds.median() if len(seconds) else float("nan"),
+            "floor_s": median("floor_s"),
+            "floor_ratio": (seconds / ok.floor_s).median() if len(seconds) and "floor_s" in ok
+            and ok.floor_s.notna().any() else float("nan"),
             "seconds_spread": (seconds.max() - seconds.min()) if len(seconds) > 1 else float("nan"),
             "equations_s": median("equations_s"), "canonical_s": median("canonical_s"), "mhg_s": median("mhg_s"),
             "canonical_s_spread": (ok.canonical_s.max() - ok.canonical_s.min()) if len(ok) > 1 else float("nan"),

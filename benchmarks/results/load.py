@@ -45,7 +45,7 @@ NUMERIC_COLUMNS = (
     "canonical_s", "equations_s", "peak_rss_mb", "ops_before_cse", "ops_after_cse", "ops_equations_before_cse",
     "ops_equations_after_cse", "max_rel_error", "vs_pinocchio", "vs_mujoco", "vs_pybullet", "timeout_s",
     "mobility", "qdd_vs_pinocchio", "qdd_vs_mujoco",
-    "check_s", "check_timeout_s", "startup_s",
+    "check_s", "check_timeout_s", "startup_s", "floor_s", "floor_job_s",
     *(f"ops_{part}{kind}_after_cse" for part in ("", "equations_") for kind in OPERATION_KINDS))
 
 

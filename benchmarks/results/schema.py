@@ -83,6 +83,7 @@ CELL_COLUMNS = ["robot", "method", "backend", "repetition", "target"]
 """The key of a cell: the newest row of each key is the current one."""
 
 ROW_FIELDS = ("source_hash", "dof", "mobility", "terms", "import_s", "equations_s", "canonical_s", "mhg_s",
+              "floor_s", "floor_job_s", "floor_error",
               "peak_rss_mb", "startup_s", "check_s", "count_s", "wall_s", "ops_before_cse", "ops_after_cse",
               "ops_equations_before_cse",
               "ops_equations_after_cse", "ops_a_after_cse", "ops_gamma_after_cse", "ops_Q_after_cse",

@@ -91,6 +91,7 @@ class Plan:
     tol: float = DEFAULT_TOL
     force: bool = False
     check_timeout: float = DEFAULT_CHECK_TIMEOUT   # the check and counting of one cell
+    floor: bool = True              # each cell's floor (benchmarks/runner/floor_cell.py), in a process of its own
     run_id: str = field(default_factory=lambda: datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ-")
                         + uuid.uuid4().hex[:6])
 
@@ -159,7 +160,7 @@ class Runner:
 
     def _spec(self, cell: Cell, kind: str = "cell") -> dict:
         return {"kind": kind, "robot": cell.robot, "method": cell.method, "backend": cell.backend,
-                "repetition": cell.repetition, "target": cell.target}
+                "repetition": cell.repetition, "target": cell.target, "floor": self.plan.floor}
 
     def _submit(self, cell: Cell, kind: str = "cell") -> cf.Future:
         if kind == "cell":

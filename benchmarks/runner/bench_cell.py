@@ -3,6 +3,11 @@ harness's own work, timed apart); and the reference every cell of a robot and ta
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import tempfile
 import time
 
 import numpy as np
@@ -138,7 +143,37 @@ def check_cell(cell: Formation) -> dict:
     out["reduced"] = not failed
     out["check"] = f"{failed[0].name}: {failed[0].detail}" if failed else ""
     out["check_s"] = time.perf_counter() - start
+    if cell.spec.get("floor", True):
+        out.update(floor(inverse_dynamics.live() if target == "tau" else target_graph, cell.spec["backend"]))
     return out
+
+
+FLOOR_TIMEOUT = 600.0
+"""The longest a floor may take (its process is the cell's descendant: the cell's check limit bounds it too)."""
+
+
+def floor(graph, backend: str) -> dict:
+    """``floor_s`` of the row's final expressions ``graph`` on ``backend``, in a fresh process
+    (:mod:`~eombench.benchmarks.runner.floor_cell`), and ``floor_job_s``, what that process cost the harness in all
+    (its start, imports and exit); ``floor_error`` instead where it could not be measured."""
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="eombench-floor-") as scratch:
+        path = os.path.join(scratch, "graph.json")
+        with open(path, "w", encoding="utf-8") as f:
+            json.dump(graph.to_json(), f)
+        try:
+            done = subprocess.run([sys.executable, "-m", "eombench.benchmarks.runner.floor_cell"],
+                                  input=json.dumps({"graph": path, "backend": backend}), capture_output=True,
+                                  text=True, timeout=FLOOR_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            return {"floor_error": f"the floor ran past {FLOOR_TIMEOUT:g} s",
+                    "floor_job_s": time.perf_counter() - start}
+    job = time.perf_counter() - start
+    lines = done.stdout.strip().splitlines()
+    if done.returncode != 0 or not lines:
+        last = (done.stderr.strip().splitlines() or ["no output"])[-1]
+        return {"floor_error": f"the floor's process failed (exit {done.returncode}): {last}", "floor_job_s": job}
+    return {"floor_s": json.loads(lines[-1])["floor_s"], "floor_job_s": job}
 
 
 def consistent_check_states(robot) -> list:
@@ -311,6 +346,6 @@ def run_reference_job(spec: dict) -> dict:
     return {**run_reference(spec), "status": "ok"}
 
 
-__all__ = ["STATES", "STATE_SEED", "Formation", "check_cell", "check_rates", "consistent_check_states",
-           "evaluate_form", "evaluate_mhg", "form_cell", "formation_of", "run_cell", "run_reference",
+__all__ = ["FLOOR_TIMEOUT", "STATES", "STATE_SEED", "Formation", "check_cell", "check_rates", "consistent_check_states",
+           "evaluate_form", "floor", "evaluate_mhg", "form_cell", "formation_of", "run_cell", "run_reference",
            "run_reference_job", "tau_states"]

@@ -408,6 +408,35 @@ def from_casadi(exprs: Sequence) -> Graph:
     return graph if graph is not None else _casadi_walk(ca, f, names, n_outputs)
 
 
+def to_casadi(graph: Graph) -> list:
+    """The outputs of ``graph`` as casadi ``SX`` scalars, each node built once: an ``n``-ary sum or product as its
+    ``n − 1`` binary operations (an ``SX`` node is binary), an integer power by ``constpow``."""
+    built: list = [None] * graph.size
+    SX, sin, cos, power = ca.SX, ca.sin, ca.cos, ca.constpow
+    for k, (op, a, v) in enumerate(zip(graph.op, graph.args, graph.value)):
+        if op == ADD:
+            total = built[a[0]]
+            for c in a[1:]:
+                total = total + built[c]
+            built[k] = total
+        elif op == MUL:
+            total = built[a[0]]
+            for c in a[1:]:
+                total = total * built[c]
+            built[k] = total
+        elif op == SYM:
+            built[k] = SX.sym(v)
+        elif op == CONST:
+            built[k] = SX(float(v))
+        elif op == POW:
+            built[k] = power(built[a[0]], float(v))
+        elif op == SIN:
+            built[k] = sin(built[a[0]])
+        else:
+            built[k] = cos(built[a[0]])
+    return [built[o] for o in graph.outputs]
+
+
 def _casadi_function(ca, exprs):
     """The SX function of the expressions (one dense vector of their symbols in, one dense
     vector out; each instruction writes its own work entry), its input names, its output size."""

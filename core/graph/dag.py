@@ -65,6 +65,39 @@ class Graph:
     def symbol_names(self) -> set[str]:
         return {self.value[k] for k, o in enumerate(self.op) if o == SYM}
 
+    def live(self) -> Graph:
+        """The graph of the nodes the outputs reach, in the same order (a graph made by :func:`with_zeros` keeps the
+        nodes it folded away)."""
+        reached = [False] * self.size
+        for o in self.outputs:
+            reached[o] = True
+        for k in range(self.size - 1, -1, -1):
+            if reached[k]:
+                for c in self.args[k]:
+                    reached[c] = True
+        if all(reached):
+            return self
+        new = [-1] * self.size
+        op, args, value = [], [], []
+        for k in range(self.size):
+            if reached[k]:
+                new[k] = len(op)
+                op.append(self.op[k])
+                args.append(tuple(new[c] for c in self.args[k]))
+                value.append(self.value[k])
+        return Graph(op, args, value, [new[o] for o in self.outputs])
+
+    def to_json(self) -> dict:
+        """The graph as JSON-able lists (a rational constant as ``[numerator, denominator]``)."""
+        return {"op": self.op, "args": [list(a) for a in self.args], "outputs": list(self.outputs),
+                "value": [[v.numerator, v.denominator] if isinstance(v, Fraction) else v for v in self.value]}
+
+    @classmethod
+    def from_json(cls, data: dict) -> Graph:
+        """:meth:`to_json`'s graph."""
+        return cls(list(data["op"]), [tuple(a) for a in data["args"]],
+                   [Fraction(*v) if isinstance(v, list) else v for v in data["value"]], list(data["outputs"]))
+
     def _dead_after(self) -> list[list[int]]:
         """``dead[k]``: the nodes whose last use is node ``k`` (outputs are never dead)."""
         last = list(range(self.size))

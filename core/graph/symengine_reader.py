@@ -1,5 +1,5 @@
 """SymEngine expressions to graphs: :func:`from_symengine`, from SymEngine's own serialization (one pass over the
-shared graph), or by a walk over ``.args`` where that reader cannot."""
+shared graph), or by a walk over ``.args`` where that reader cannot; and back, :func:`to_symengine`."""
 
 from __future__ import annotations
 
@@ -44,6 +44,32 @@ def _symengine_constant(x):
     if x == se.E:
         return math.e
     raise ValueError(f"cannot put the number {x!r} in an expression graph")
+
+
+def to_symengine(graph: Graph) -> list:
+    """The outputs of ``graph`` as SymEngine expressions, each node built once by one SymEngine constructor (an
+    ``n``-ary sum or product in one call)."""
+    built: list = [None] * graph.size
+    Add, Mul, Pow, sin, cos, Symbol, Integer, Rational, Real = (se.Add, se.Mul, se.Pow, se.sin, se.cos, se.Symbol,
+                                                                se.Integer, se.Rational, se.RealDouble)
+    for k, (op, a, v) in enumerate(zip(graph.op, graph.args, graph.value)):
+        if op == ADD:
+            built[k] = Add(*[built[c] for c in a])
+        elif op == MUL:
+            built[k] = Mul(*[built[c] for c in a])
+        elif op == SYM:
+            built[k] = Symbol(v)
+        elif op == CONST:
+            built[k] = Real(v) if isinstance(v, float) else Integer(v) if isinstance(v, int) else \
+                Rational(v.numerator, v.denominator)
+        elif op == POW:
+            built[k] = Pow(built[a[0]], Real(v) if isinstance(v, float) else Integer(v) if isinstance(v, int)
+                           else Rational(v.numerator, v.denominator))
+        elif op == SIN:
+            built[k] = sin(built[a[0]])
+        else:
+            built[k] = cos(built[a[0]])
+    return [built[o] for o in graph.outputs]
 
 
 def _symengine_walk(exprs: Sequence) -> Graph:
