@@ -28,6 +28,7 @@ from pathlib import Path
 
 import pybullet_data
 
+from eombench.robots import snapping
 from eombench.robots.chains import MAX_CHAIN_DOF, random_chain
 from eombench.robots.dh import load_dh_file
 from eombench.robots.floating import make_floating
@@ -265,7 +266,8 @@ def robot_names() -> list[str]:
 
 
 def get_robot(spec: str) -> Robot:
-    """The robot named by ``spec`` (see the module docstring), built once per process.
+    """The robot named by ``spec`` (see the module docstring), built once per process, with the float noise of its
+    files snapped (:mod:`eombench.robots.snapping`; ``EOMBENCH_SNAP=off`` leaves the files as written).
 
     Raises
     ------
@@ -273,6 +275,16 @@ def get_robot(spec: str) -> Robot:
         For an unknown name (listing the known ones), a malformed ``chain:``
         spec, a missing or unsupported file, or a model that is not valid.
     """
+    return _snapped(_resolve(spec), snapping.tolerance())
+
+
+@functools.lru_cache(maxsize=64)
+def _snapped(robot: Robot, tol: float | None) -> Robot:
+    return snapping.snap(robot, tol)
+
+
+def _resolve(spec: str) -> Robot:
+    """:func:`get_robot`'s robot as its file or family gives it."""
     if not isinstance(spec, str) or not spec.strip():
         raise ModelError(_unknown_message(spec))
     spec = spec.strip()
@@ -334,7 +346,7 @@ def _parse_chain(spec: str) -> tuple[int, int]:
 
 def _floating_robot(spec: str) -> Robot:
     """The robot of ``spec`` with its base set free (a file of one free body and no joint, a quadrotor, too)."""
-    robot = _path_robot(spec, floating=True) if _is_path(spec) else get_robot(spec)
+    robot = _path_robot(spec, floating=True) if _is_path(spec) else _resolve(spec)
     if robot.floating and not _is_path(spec):
         raise ModelError(f"the robot floats already (free joint '{robot.base.name}'); drop '{FLOATING_SUFFIX}'",
                          source=spec + FLOATING_SUFFIX)

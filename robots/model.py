@@ -318,6 +318,9 @@ class Robot:
     assembly: tuple | None = field(default=None, compare=False)
     """A configuration on the constraint manifold (found by :func:`~eombench.robots.assembly.prepare`),
     or a hint for the search; ``None`` for an open tree."""
+    snapped: int = field(default=0, compare=False)
+    """How many rotation entries and positions of the files' float noise were put on their exact values when the
+    robot was loaded (:mod:`eombench.robots.snapping`)."""
     base: FloatingBase | None = None
     """``None``: the base ``links[0]`` is fixed to the world.  A :class:`FloatingBase`: ``links[0]`` is the
     world, and the free joint's six coordinates come first (:mod:`eombench.robots.floating`)."""

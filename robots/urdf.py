@@ -283,7 +283,8 @@ class _URDFReader:
             if default is None:
                 raise self.error(element, f"<{node.tag}> has no {attribute} attribute")
             return default
-        quoted = f'<{node.tag} {attribute}="{text}">'
+        shown = text if text.isprintable() else text.encode("unicode_escape").decode("ascii")   # one line
+        quoted = f'<{node.tag} {attribute}="{shown}">'
         tokens = text.split()
         if len(tokens) != count:
             raise self.error(element, f"{quoted} has {len(tokens)} number{'s' * (len(tokens) != 1)}, "

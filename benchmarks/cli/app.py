@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import importlib
 import importlib.metadata
+import os
 from collections.abc import Sequence
 from typing import Annotated
 
@@ -27,6 +28,7 @@ import typer.core
 
 from eombench.benchmarks.cli import bench, codegen, methods, reports, robots
 from eombench.errors import InputError
+from eombench.robots import snapping
 
 INPUT_ERRORS: tuple[type[Exception], ...] = (InputError, FileNotFoundError, IsADirectoryError,
                                              NotADirectoryError, PermissionError)
@@ -120,8 +122,14 @@ def _version_callback(show: bool) -> None:
 def _application(
     version: Annotated[bool, typer.Option("--version", callback=_version_callback, is_eager=True, metavar="",
                                           help="Print the version of eombench and exit.")] = False,
+    no_snap: Annotated[bool, typer.Option("--no-snap",
+                                          help="Read robot files as written: do not put the rotation entries "
+                                               "and lengths within 1e-10 (1e-12 m) of an exact value on it "
+                                               "(EOMBENCH_SNAP=off; the cells of the run inherit it).")] = False,
 ) -> None:
     """Benchmark the automatic formation of robot equations of motion."""
+    if no_snap:
+        os.environ[snapping.VARIABLE] = "off"
 
 
 # ---------------------------------------------------------------------------

@@ -82,7 +82,7 @@ REFUSED = ("not applicable", "unavailable")
 CELL_COLUMNS = ["robot", "method", "backend", "repetition", "target"]
 """The key of a cell: the newest row of each key is the current one."""
 
-ROW_FIELDS = ("source_hash", "dof", "mobility", "terms", "import_s", "equations_s", "canonical_s", "mhg_s",
+ROW_FIELDS = ("source_hash", "dof", "mobility", "snapped", "terms", "import_s", "equations_s", "canonical_s", "mhg_s",
               "floor_s", "floor_job_s", "floor_error",
               "peak_rss_mb", "startup_s", "check_s", "count_s", "wall_s", "ops_before_cse", "ops_after_cse",
               "ops_equations_before_cse",

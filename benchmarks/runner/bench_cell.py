@@ -69,7 +69,8 @@ def form_cell(spec: dict) -> Formation:
         formation.check_applicable(robot, target)       # before the clock: the peer's probes are not its formation
     begin_formation()
     formed = formation.form(robot, spec["backend"], target=target)
-    out: dict = {"dof": robot.dof, "target": target, "terms": TERMS[target], "equations_s": formed.seconds}
+    out: dict = {"dof": robot.dof, "target": target, "terms": TERMS[target], "equations_s": formed.seconds,
+                 "snapped": robot.snapped}
     if robot.constraints:
         out["mobility"] = robot.mobility
     if peer:

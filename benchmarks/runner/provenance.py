@@ -13,6 +13,7 @@ from importlib import metadata
 
 from eombench.benchmarks.peers import PEERS
 from eombench.methods.registry import get_method
+from eombench.robots import snapping
 
 
 def environment() -> dict:
@@ -35,6 +36,7 @@ def environment() -> dict:
         "casadi_version": version("casadi"),
         "numpy_version": version("numpy"),
         "commit": _commit(),
+        "snap": "off" if snapping.tolerance() is None else f"{snapping.tolerance():g}",
     }
 
 
