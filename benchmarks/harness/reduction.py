@@ -709,11 +709,21 @@ def float_structure(formed: Formed, q_states: np.ndarray, tolerance: float = 1e-
     """The structure tests of form (10.9) in float64 at ``q_states``, without reading off ``a`` and
     ``Γ^s`` (a dozen probes instead of n²/2: for results checked by their values elsewhere, e.g. the
     inverse dynamics against an engine)."""
+    return float_structure_and_tau(formed, q_states, tolerance, graph)[0]
+
+
+def float_structure_and_tau(formed: Formed, q_states: np.ndarray, tolerance: float = 1e-9,
+                            graph: dag.Graph | None = None, rates: tuple[np.ndarray, np.ndarray] | None = None
+                            ) -> tuple[list[Check], np.ndarray | None]:
+    """:func:`float_structure`, and with ``rates = (q̇, q̈)`` (one row per state) the inverse dynamics
+    ``τ[s, γ] = E_γ(q_s, q̇_s, q̈_s, τ = 0, λ = 0)`` at those states, from the same one evaluation of the residuals."""
     n = formed.robot.dof
     probes = _probe_set(n, np.random.default_rng(0), 0.0, float, polarization=False, m=formed.robot.constraint_rows)
-    E = _float_residuals(formed, q_states, probes, graph=graph)
-    return (_structure_checks(formed.method, E, probes, None, FloatStates(np.asarray(q_states, dtype=float)), n,
-                              tolerance=tolerance) + _float_multiplier_checks(formed, E, probes, q_states, tolerance))
+    E, tau = (_float_residuals(formed, q_states, probes, graph=graph, rates=rates) if rates is not None else
+              (_float_residuals(formed, q_states, probes, graph=graph), None))
+    checks = (_structure_checks(formed.method, E, probes, None, FloatStates(np.asarray(q_states, dtype=float)), n,
+                                tolerance=tolerance) + _float_multiplier_checks(formed, E, probes, q_states, tolerance))
+    return checks, tau
 
 
 def float_canonical(formed: Formed, q_states: np.ndarray, parameters: dict | None = None) -> Canonical:
@@ -725,23 +735,32 @@ def float_canonical(formed: Formed, q_states: np.ndarray, parameters: dict | Non
 
 
 def _float_residuals(formed: Formed, q_states: np.ndarray, probes: _ProbeSet, parameters: dict | None = None,
-                     graph: dag.Graph | None = None) -> np.ndarray:
-    """Residual values ``E[γ, state, probe]`` in float64."""
+                     graph: dag.Graph | None = None, rates: tuple[np.ndarray, np.ndarray] | None = None):
+    """Residual values ``E[γ, state, probe]`` in float64; with ``rates`` (:func:`float_structure_and_tau`) also
+    ``(E, τ[s, γ])`` at the states' own ``q̇``, ``q̈`` with ``τ = λ = 0``, in the same evaluation."""
     n = formed.robot.dof
     graph = graph or formed.backend.graph(formed.residuals)
     S, K = q_states.shape[0], probes.count
+    extra = S if rates is not None else 0
     values = {}
     for i in range(n):
-        values[f"q{i + 1}"] = np.repeat(np.asarray(q_states[:, i], dtype=float), K)
-        values[f"dq{i + 1}"] = np.tile(probes.qd[:, i].astype(float), S)
-        values[f"ddq{i + 1}"] = np.tile(probes.qdd[:, i].astype(float), S)
-        values[f"tau{i + 1}"] = np.tile(probes.tau[:, i].astype(float), S)
+        q = np.asarray(q_states[:, i], dtype=float)
+        values[f"q{i + 1}"] = np.concatenate((np.repeat(q, K), q[:extra]))
+        values[f"dq{i + 1}"] = np.concatenate((np.tile(probes.qd[:, i].astype(float), S),
+                                               rates[0][:, i] if extra else ()))
+        values[f"ddq{i + 1}"] = np.concatenate((np.tile(probes.qdd[:, i].astype(float), S),
+                                                rates[1][:, i] if extra else ()))
+        values[f"tau{i + 1}"] = np.concatenate((np.tile(probes.tau[:, i].astype(float), S), np.zeros(extra)))
     for k in range(probes.lam.shape[1] if probes.lam is not None else 0):
-        values[f"lam{k + 1}"] = np.tile(probes.lam[:, k].astype(float), S)
+        values[f"lam{k + 1}"] = np.concatenate((np.tile(probes.lam[:, k].astype(float), S), np.zeros(extra)))
     defaults = {str(k): float(v) for k, v in formed.robot.parameters.items()}
     values.update({k: float(v) for k, v in {**defaults, **(parameters or {})}.items()})
     out = graph.evaluate(values, "float")
-    return np.array([np.broadcast_to(np.asarray(o, dtype=float), (S * K,)).reshape(S, K) for o in out])
+    both = np.array([np.broadcast_to(np.asarray(o, dtype=float), (S * K + extra,)) for o in out])
+    E = both[:, :S * K].reshape(len(out), S, K)
+    if rates is None:
+        return E
+    return E, both[:, S * K:].T
 
 
 def positive_definite(name: str, numeric: Canonical) -> Check:

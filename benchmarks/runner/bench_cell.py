@@ -3,6 +3,7 @@ harness's own work, timed apart); and the reference every cell of a robot and ta
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import subprocess
@@ -95,6 +96,7 @@ def check_cell(cell: Formation) -> dict:
     """Steps 4-5 of the module docstring: what ``--check-timeout`` bounds.  Each count is sent to
     the parent as soon as it is known, so a check that runs out of time keeps what it counted."""
     start = time.perf_counter()
+    gc.freeze()     # what is alive now (the imports, the formed result) is no work for the check's collections
     robot, formed, form = cell.robot, cell.formed, cell.form
     b, n, target = formed.backend, robot.dof, cell.out["target"]
     out: dict = {}
@@ -133,10 +135,11 @@ def check_cell(cell: Formation) -> dict:
                          "canonical": _values(_evaluate_entries(target_graph, robot, q_states))}
     else:
         q, qd, qdd = (np.array(x) for x in zip(*tau_states(robot)))
-        checks = reduction.float_structure(formed, q, graph=residual_graph)
-        if target == "tau":
-            out["values"] = {"tau": _evaluate_tau(inverse_dynamics, robot, q, qd, qdd).tolist()}
+        if target == "tau":          # the structure and τ at the states from one evaluation of the residuals
+            checks, tau = reduction.float_structure_and_tau(formed, q, graph=residual_graph, rates=(qd, qdd))
+            out["values"] = {"tau": tau.tolist()}
         else:                        # at the canonical target's rates too: one fingerprint for both (bench.fingerprint)
+            checks = reduction.float_structure(formed, q, graph=residual_graph)
             out["values"] = {"mhg": evaluate_mhg(target_graph, robot, q, check_rates(robot, STATES))}
     if robot.constraints:              # (10.40): the KKT accelerations at consistent states
         out["values"]["qdd"] = _constrained_qdd(residual_graph, robot)
@@ -198,19 +201,6 @@ def _numeric_values(robot, columns: dict) -> dict:
     values = {name: np.asarray(v, dtype=float) for name, v in columns.items()}
     values.update({str(k): float(v) for k, v in robot.parameters.items()})
     return values
-
-
-def _evaluate_tau(graph, robot, q, qd, qdd):
-    """``τ[s, γ]`` of the inverse-dynamics graph at the states."""
-    n = robot.dof
-    columns = {}
-    for i in range(n):
-        columns[f"q{i + 1}"], columns[f"dq{i + 1}"], columns[f"ddq{i + 1}"] = q[:, i], qd[:, i], qdd[:, i]
-    for k in range(robot.constraint_rows):            # the tree's τ: the multipliers at zero
-        columns[f"lam{k + 1}"] = np.zeros(q.shape[0])
-    S = q.shape[0]
-    out = graph.evaluate(_numeric_values(robot, columns), "float")
-    return np.array([np.broadcast_to(np.asarray(v, dtype=float), (S,)) for v in out]).T
 
 
 def evaluate_mhg(graph, robot, q, qd) -> dict:

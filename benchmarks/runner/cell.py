@@ -46,6 +46,7 @@ bench cell does not load code generation (and an evaluate cell not the peers).
 
 from __future__ import annotations
 
+import ctypes
 import gc
 import importlib
 import json
@@ -55,6 +56,8 @@ import socket
 import sys
 import traceback
 from datetime import UTC, datetime
+
+import numpy as np
 
 from eombench.benchmarks.runner.child import (
     emit,
@@ -113,6 +116,44 @@ def main() -> int:
 # The fork server: each cell a fresh process, without each paying the imports
 # ---------------------------------------------------------------------------
 
+MADV_POPULATE_WRITE = 23
+"""``madvise``'s advice (Linux 5.14) that faults a range in writable now, as if each page were written: in a forked
+child, every page it shares with its parent is copied at once."""
+
+
+def own_pages() -> bool:
+    """Copy now every page this forked process shares writably with the fork server, so that no copy-on-write
+    fault falls in the timed formation later (a fresh interpreter has its own pages from the start): the resident
+    pages (``mincore``) of each private writable mapping, faulted in writable (:data:`MADV_POPULATE_WRITE`), not
+    the mappings' untouched reserve.  ``False`` where the kernel cannot (the faults then come as pages are
+    written)."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    libc.madvise.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_int)
+    libc.mincore.argtypes = (ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
+    page = os.sysconf("SC_PAGE_SIZE")
+    try:
+        with open("/proc/self/maps", encoding="ascii") as maps:
+            regions = [line.split() for line in maps]
+    except OSError:
+        return False
+    done = True
+    for region in regions:
+        if not (region[1].startswith("rw") and region[1][3] == "p"):     # writable and private: copy-on-write
+            continue
+        start, end = (int(x, 16) for x in region[0].split("-"))
+        pages = (end - start) // page
+        resident = (ctypes.c_ubyte * pages)()
+        if libc.mincore(start, end - start, resident) != 0:
+            done = False
+            continue
+        flags = np.frombuffer(resident, dtype=np.uint8) & 1
+        edges = np.flatnonzero(np.diff(np.concatenate(([0], flags, [0])).astype(np.int8)))
+        for first, last in zip(edges[::2], edges[1::2]):  # each run of resident pages, in one call
+            if libc.madvise(start + int(first) * page, int(last - first) * page, MADV_POPULATE_WRITE) != 0:
+                done = False
+    return done
+
+
 def serve(control: int) -> int:
     """``python -m eombench.benchmarks.runner.cell --fork-server FD``: import what every cell imports before its
     formation begins (the jobs' modules: SymPy, SymEngine, CasADi, NumPy, the methods and the harness — about 0.6 s a
@@ -161,6 +202,7 @@ def serve(control: int) -> int:
                 for target, fd in enumerate(fds):
                     os.dup2(fd, target)
                     os.close(fd)
+                own_pages()
                 code = main()
             except BaseException:  # noqa: BLE001 - a child never returns into the server's loop
                 traceback.print_exc()

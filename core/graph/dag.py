@@ -24,6 +24,7 @@ for directional derivatives.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
@@ -65,27 +66,88 @@ class Graph:
     def symbol_names(self) -> set[str]:
         return {self.value[k] for k, o in enumerate(self.op) if o == SYM}
 
+    def csr(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The graph as arrays, made once: the operation of each node, and its arguments as ``indices[indptr[k]:
+        indptr[k + 1]]`` (compressed rows) — for the passes over the graph that NumPy does in bulk."""
+        cached = getattr(self, "_csr", None)
+        if cached is None:
+            op = np.asarray(self.op, dtype=np.int8)
+            arity = np.fromiter((len(a) for a in self.args), dtype=np.int64, count=self.size)
+            indptr = np.zeros(self.size + 1, dtype=np.int64)
+            np.cumsum(arity, out=indptr[1:])
+            indices = np.fromiter(itertools.chain.from_iterable(self.args), dtype=np.int64, count=int(indptr[-1]))
+            cached = (op, indptr, indices)
+            object.__setattr__(self, "_csr", cached)
+        return cached
+
+    def levels(self) -> np.ndarray:
+        """Each node's level: 0 for a symbol or constant, else one more than its arguments' highest (a node's
+        arguments come before it: one pass in order, plain Python — a NumPy relaxation takes a pass per level)."""
+        level = [0] * self.size
+        for k, a in enumerate(self.args):
+            if a:
+                m = 0
+                for c in a:
+                    x = level[c]
+                    if x > m:
+                        m = x
+                level[k] = m + 1
+        return np.asarray(level, dtype=np.int64)
+
     def live(self) -> Graph:
         """The graph of the nodes the outputs reach, in the same order (a graph made by :func:`with_zeros` keeps the
         nodes it folded away)."""
         reached = [False] * self.size
         for o in self.outputs:
             reached[o] = True
+        args = self.args
         for k in range(self.size - 1, -1, -1):
             if reached[k]:
-                for c in self.args[k]:
+                for c in args[k]:
                     reached[c] = True
         if all(reached):
             return self
-        new = [-1] * self.size
-        op, args, value = [], [], []
-        for k in range(self.size):
-            if reached[k]:
-                new[k] = len(op)
-                op.append(self.op[k])
-                args.append(tuple(new[c] for c in self.args[k]))
-                value.append(self.value[k])
-        return Graph(op, args, value, [new[o] for o in self.outputs])
+        keep = np.flatnonzero(reached)
+        new = np.full(self.size, -1, dtype=np.int64)
+        new[keep] = np.arange(len(keep))
+        op, indptr, indices = self.csr()
+        renamed = new[indices].tolist()
+        bounds = indptr.tolist()
+        value = self.value
+        return Graph([self.op[k] for k in keep], [tuple(renamed[bounds[k]:bounds[k + 1]]) for k in keep],
+                     [value[k] for k in keep], new[self.outputs].tolist())
+
+    def _evaluate_levels(self, values: dict) -> list | None:
+        """Float64 values of the outputs, the nodes of one level and one operation at a time (a few NumPy calls a
+        level instead of one a node), or ``None`` where that does not fit (values of more than one dimension, or
+        more than :data:`LEVELS_BUDGET` values)."""
+        points = _points(values)
+        if any(np.ndim(v) > 1 for v in values.values()) or self.size * points > LEVELS_BUDGET or not self.size:
+            return None
+        if getattr(self, "_plan", None) is None:
+            object.__setattr__(self, "_plan", _levels_plan(self))
+        symbols, constants, plan = self._plan
+        V = np.empty((self.size, points))
+        for k, name in symbols:
+            try:
+                V[k] = values[name]
+            except KeyError:
+                raise KeyError(f"no value for symbol '{name}'") from None
+        for k, c in constants:
+            V[k] = c
+        with np.errstate(all="ignore"):
+            for kind, nodes, flat, starts, exponents in plan:
+                if kind == ADD:
+                    V[nodes] = np.add.reduceat(V[flat], starts, axis=0)
+                elif kind == MUL:
+                    V[nodes] = np.multiply.reduceat(V[flat], starts, axis=0)
+                elif kind == POW:
+                    V[nodes] = np.float_power(V[flat], exponents)
+                elif kind == SIN:
+                    V[nodes] = np.sin(V[flat])
+                else:
+                    V[nodes] = np.cos(V[flat])
+        return [V[o] for o in self.outputs]
 
     def to_json(self) -> dict:
         """The graph as JSON-able lists (a rational constant as ``[numerator, denominator]``)."""
@@ -133,6 +195,10 @@ class Graph:
             symbol name -> tangent arrays: evaluate with dual numbers and return
             ``(value, derivative along the tangent)`` pairs.
         """
+        if number == "float" and tangents is None:
+            fast = self._evaluate_levels(values)
+            if fast is not None:
+                return fast
         if number == "exact":
             lift: Callable = _exact_constant
         elif number == "mp":
@@ -142,7 +208,8 @@ class Graph:
         sin, cos = _trig(number)
         vals: list = [None] * self.size
         dots: list | None = [None] * self.size if tangents is not None else None
-        dead = self._dead_after()
+        few = number == "float" and _points(values) <= FREE_AFTER_POINTS
+        dead = [()] * self.size if few else self._dead_after()
         for k, (op, a) in enumerate(zip(self.op, self.args)):
             for c in dead[k - 1] if k else ():   # values no later node needs (arrays over many states are big)
                 vals[c] = None
@@ -214,6 +281,41 @@ class Graph:
         return [(vals[o], dots[o]) for o in self.outputs]
 
 
+FREE_AFTER_POINTS = 256
+"""Above this many points, :meth:`Graph.evaluate` frees each value after its last use (a liveness pass over the
+graph); for a few states it keeps them (the pass would cost more than the memory)."""
+LEVELS_BUDGET = 20_000_000
+"""The most float64 values (nodes × points) :meth:`Graph.evaluate` holds at once to evaluate level by level."""
+
+
+def _points(values: dict) -> int:
+    """How many points the values of an evaluation stand for (the length of their arrays, 1 for scalars)."""
+    return max((np.size(v) for v in values.values()), default=1)
+
+
+def _levels_plan(graph: Graph):
+    """What evaluating ``graph`` level by level needs, worked out once: for each level, per operation, the nodes
+    and their arguments as flat index arrays (:meth:`Graph.csr`)."""
+    op, indptr, indices = graph.csr()
+    level = graph.levels()
+    order = np.lexsort((op, level))                     # by level, then by operation
+    plan = []
+    boundaries = np.flatnonzero(np.diff(level[order] * 8 + op[order])) + 1
+    for group in np.split(order, boundaries):
+        kind = int(op[group[0]])
+        if kind in (SYM, CONST):
+            continue
+        arity = indptr[group + 1] - indptr[group]
+        flat = indices[np.repeat(indptr[group], arity) + (np.arange(int(arity.sum())) -
+                                                          np.repeat(np.cumsum(arity) - arity, arity))]
+        starts = np.concatenate(([0], np.cumsum(arity)[:-1]))
+        exponents = (np.array([float(graph.value[k]) for k in group])[:, None] if kind == POW else None)
+        plan.append((kind, group, flat, starts, exponents))
+    symbols = [(int(k), graph.value[k]) for k in np.flatnonzero(op == SYM)]
+    constants = [(int(k), float(graph.value[k])) for k in np.flatnonzero(op == CONST)]
+    return symbols, constants, plan
+
+
 def _exact_constant(c):
     if isinstance(c, (int, Fraction)):
         return _rational(c.numerator, c.denominator) if isinstance(c, Fraction) else _rational(c)
@@ -243,6 +345,38 @@ class GraphBuilder:
     def __init__(self):
         self.op, self.args, self.value = [], [], []
         self._index: dict = {}
+        self._held = 0                                 # nodes of a graph taken whole (:meth:`of`), not indexed
+        self._parents: dict[int, list[int]] | None = None
+
+    @classmethod
+    def of(cls, graph: Graph) -> GraphBuilder:
+        """A builder that holds ``graph``'s nodes, at their places (``graph`` is hash-consed already: each node is
+        taken as it is).  They are not indexed one by one: a node made later is looked for among the parents of
+        its first argument (an equal node has the same arguments), or among the held leaves."""
+        builder = cls()
+        builder.op, builder.args, builder.value = list(graph.op), list(graph.args), list(graph.value)
+        builder._held = graph.size
+        return builder
+
+    def _held_twin(self, op: int, args: tuple, value) -> int | None:
+        """The held node equal to ``(op, args, value)``, if any."""
+        if self._parents is None:
+            self._parents = {}
+            leaves = {}
+            for k in range(self._held):
+                a = self.args[k]
+                if a:
+                    self._parents.setdefault(a[0], []).append(k)
+                else:
+                    v = self.value[k]
+                    leaves[(self.op[k], v if self.op[k] != CONST else (type(v).__name__, v))] = k
+            self._leaves = leaves
+        if not args:
+            return self._leaves.get((op, value if op != CONST else (type(value).__name__, value)))
+        for k in self._parents.get(args[0], ()):
+            if self.op[k] == op and self.args[k] == args and self.value[k] == value:
+                return k
+        return None
 
     def node(self, op: int, args: Sequence[int] = (), value=None) -> int:
         if op == ADD or op == MUL:
@@ -257,6 +391,8 @@ class GraphBuilder:
             args = tuple(args)
         key = (op, args, value if op != CONST else (type(value).__name__, value))
         found = self._index.get(key)
+        if found is None and self._held:
+            found = self._held_twin(op, args, value)
         if found is not None:
             return found
         self.op.append(op)
@@ -364,18 +500,26 @@ def same_graph(a: Graph, b: Graph) -> bool:
 def with_zeros(graph: Graph, names: Iterable[str]) -> Graph:
     """``graph`` with the symbols ``names`` set to zero and the structural zeros folded away
     (a sum drops zero terms, a product with a zero factor is zero, ``sin 0 = 0``, ``cos 0 = 1``):
-    the same graph for every backend, without asking a backend to substitute."""
+    the same graph for every backend, without asking a backend to substitute.
+
+    Only the nodes that reach one of the symbols are built again (the drives' ``− τ_γ`` of each residual, say);
+    every other node keeps its place, and the result holds only what its outputs reach (:meth:`Graph.live`)."""
     names = set(names)
-    builder = GraphBuilder()
+    touched = [False] * graph.size
+    for k, (op, a, v) in enumerate(zip(graph.op, graph.args, graph.value)):
+        touched[k] = (v in names) if op == SYM else any(touched[c] for c in a)
+    if not any(touched):
+        return graph.live()
+    builder = GraphBuilder.of(graph)
     zero = builder.node(CONST, value=0)
     one = builder.node(CONST, value=1)
-    new: list = [None] * graph.size
+    new: list = list(range(graph.size))
     for k, (op, a, v) in enumerate(zip(graph.op, graph.args, graph.value)):
+        if not touched[k]:
+            continue
         args = [new[c] for c in a]
         if op == SYM:
-            new[k] = zero if v in names else builder.node(SYM, value=v)
-        elif op == CONST:
-            new[k] = builder.node(CONST, value=v)
+            new[k] = zero
         elif op == ADD:
             kept = [c for c in args if c != zero]
             new[k] = builder.node(ADD, kept) if kept else zero
@@ -389,7 +533,7 @@ def with_zeros(graph: Graph, names: Iterable[str]) -> Graph:
             new[k] = zero if args[0] == zero else builder.node(SIN, args)
         else:
             new[k] = one if args[0] == zero else builder.node(COS, args)
-    return builder.graph([new[o] for o in graph.outputs])
+    return builder.graph([new[o] for o in graph.outputs]).live()
 
 
 # ---------------------------------------------------------------------------
@@ -437,18 +581,39 @@ class OperationCounts:
         return {kind: getattr(self, kind) for kind in OPERATION_KINDS}
 
 
+def _costs(graph: Graph) -> np.ndarray:
+    """``(adds, muls, divs, calls)`` of every node (:func:`_node_costs`), as a ``(size, 4)`` array made in bulk."""
+    op, indptr, indices = graph.csr()
+    arity = np.diff(indptr)
+    costs = np.zeros((graph.size, 4), dtype=np.int64)
+    adds = op == ADD
+    costs[adds, 0] = arity[adds] - 1
+    muls = np.flatnonzero(op == MUL)
+    if len(muls):                                       # a factor −1 is a sign: −x is free, x − y one add
+        minus_one = np.fromiter((o == CONST and v == -1 for o, v in zip(graph.op, graph.value)), dtype=bool,
+                                count=graph.size)
+        running = np.concatenate(([0], np.cumsum(minus_one[indices], dtype=np.int64)))
+        signs = running[indptr[muls + 1]] - running[indptr[muls]]          # the factors −1 of each product
+        costs[muls, 1] = np.maximum(0, arity[muls] - 1 - signs)
+    for k in np.flatnonzero(op == POW):
+        costs[k] = _node_costs(graph, int(k))
+    costs[(op == SIN) | (op == COS), 3] = 1
+    return costs
+
+
 def count_operation_groups(graph: Graph, groups: dict[str, Sequence[int]]) -> dict[str, OperationCounts]:
     """:class:`OperationCounts` of each group of output nodes (e.g. the whole canonical form, and
     ``a``, ``Γ``, ``Q`` apart), in one pass over the graph for all groups: each node's cost is
-    worked out once, and which groups reach a node is a bit mask pushed from parents to children."""
+    worked out once (in bulk, :func:`_costs`), and which groups reach a node is a bit mask pushed from parents to
+    children."""
     size = graph.size
-    ops, args = graph.op, graph.args
-    costs = [_node_costs(graph, k) for k in range(size)]
-    tree = [0] * size                                  # the node's cost written out as a tree
+    args = graph.args
+    costs = _costs(graph)
+    cost_sum = costs.sum(axis=1).tolist()
+    tree = [0] * size                                  # the node's cost written out as a tree (an exact integer)
     for k in range(size):
-        a = args[k]
-        t = sum(costs[k])
-        for c in a:
+        t = cost_sum[k]
+        for c in args[k]:
             t += tree[c]
         tree[k] = t
     names = list(groups)
@@ -461,20 +626,13 @@ def count_operation_groups(graph: Graph, groups: dict[str, Sequence[int]]) -> di
         if m:
             for c in args[k]:
                 mask[c] |= m
-    totals = {name: [0, 0, 0, 0] for name in names}
-    single = [(1 << bit, totals[name]) for bit, name in enumerate(names)]
-    for k in range(size):
-        m = mask[k]
-        if m and ops[k] not in (SYM, CONST):
-            cost = costs[k]
-            for bit, total in single:
-                if m & bit:
-                    total[0] += cost[0]
-                    total[1] += cost[1]
-                    total[2] += cost[2]
-                    total[3] += cost[3]
-    return {name: OperationCounts(sum(tree[o] for o in groups[name]), sum(totals[name]), *totals[name])
-            for name in names}
+    masks = np.asarray(mask, dtype=object if len(names) > 62 else np.int64)
+    out = {}
+    for bit, name in enumerate(names):
+        reached = (masks & (1 << bit)) != 0
+        totals = [int(x) for x in costs[reached.astype(bool)].sum(axis=0)]
+        out[name] = OperationCounts(sum(tree[o] for o in groups[name]), sum(totals), *totals)
+    return out
 
 
 def count_operations_by_kind(graph: Graph) -> dict[str, int]:
