@@ -120,7 +120,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from eombench.methods.algebra import Backend, Mat, Vec
+from eombench.methods.algebra import Backend, Mat, Vec, unmarked, unmarked_mat
 from eombench.methods.base import MHG, FormationMethod, Formed
 from eombench.methods.kinematics import BodyFrame, Coordinates, coordinates, cut_reactions, forward_kinematics, gravity
 from eombench.methods.steps import Quantity, Step, constrained, describe_cuts, matrix, per_coordinate, unique, vector
@@ -142,8 +142,9 @@ class Sparse:
 
     def __init__(self, backend: Backend):
         self.backend = backend
-        self.zero_vec = Vec((None, None, None))
+        self.zero_vec = unmarked((None, None, None))
         self._float_zero = backend.constant(0.0)
+        self.one = backend.constant(1)
 
     # -- in and out -------------------------------------------------------------------
     def scalar(self, x):
@@ -152,10 +153,10 @@ class Sparse:
         return None if self.backend.is_zero(x) or (x == self._float_zero) is True else x
 
     def vec(self, v: Vec) -> Vec:
-        return Vec(self.scalar(e) for e in v)
+        return unmarked(tuple(self.scalar(e) for e in v.x))
 
     def mat(self, A: Mat) -> Mat:
-        return Mat((self.scalar(e) for e in row) for row in A.rows)
+        return unmarked_mat(tuple(tuple(self.scalar(e) for e in row) for row in A.rows))
 
     def out(self, x):
         return self.backend.zero if x is None else x
@@ -167,9 +168,12 @@ class Sparse:
         return Mat((self.out(e) for e in row) for row in A.rows)
 
     # -- scalars ----------------------------------------------------------------------
-    @staticmethod
-    def mul(x, y):
-        return None if x is None or y is None else x * y
+    def mul(self, x, y):
+        """``x y``, ``None`` if either is a structural zero, a factor that is the backend's one left out."""
+        if x is None or y is None:
+            return None
+        one = self.one
+        return y if x is one else x if y is one else x * y
 
     @staticmethod
     def add(*terms):
@@ -185,33 +189,56 @@ class Sparse:
             return x
         return -y if x is None else x - y
 
-    # -- 3-vectors and 3×3 matrices ---------------------------------------------------
-    def dot(self, u: Vec, v: Vec):
-        return self.add(*(self.mul(a, c) for a, c in zip(u, v)))
+    # -- 3-vectors and 3×3 matrices (written out: a formation makes thousands of these) -----------------------------
+    def dot(self, u, v):
+        """``u·v`` of two :class:`Vec` (or 3-tuples)."""
+        total, one = None, self.one
+        for a, c in zip(u.x if isinstance(u, Vec) else u, v.x if isinstance(v, Vec) else v):
+            if a is not None and c is not None:
+                t = c if a is one else a if c is one else a * c
+                total = t if total is None else total + t
+        return total
 
     def scale(self, v: Vec, s) -> Vec:
-        return Vec(self.mul(a, s) for a in v)
+        if s is None:
+            return self.zero_vec
+        one = self.one
+        return unmarked(tuple(None if a is None else s if a is one else a if s is one else a * s for a in v.x))
 
     def plus(self, *vs: Vec) -> Vec:
-        return Vec(self.add(*parts) for parts in zip(*vs))
+        out = []
+        for parts in zip(*(v.x for v in vs)):
+            total = None
+            for t in parts:
+                if t is not None:
+                    total = t if total is None else total + t
+            out.append(total)
+        return unmarked(tuple(out))
 
     def minus(self, u: Vec, v: Vec) -> Vec:
-        return Vec(self.sub(a, c) for a, c in zip(u, v))
+        sub = self.sub
+        a, b = u.x, v.x
+        return unmarked((sub(a[0], b[0]), sub(a[1], b[1]), sub(a[2], b[2])))
 
     def neg(self, v: Vec) -> Vec:
-        return Vec(None if a is None else -a for a in v)
+        return unmarked(tuple(None if a is None else -a for a in v.x))
 
     def cross(self, u: Vec, v: Vec) -> Vec:
         m, s = self.mul, self.sub
-        return Vec((s(m(u[1], v[2]), m(u[2], v[1])), s(m(u[2], v[0]), m(u[0], v[2])), s(m(u[0], v[1]), m(u[1], v[0]))))
+        a, b = u.x if isinstance(u, Vec) else u, v.x if isinstance(v, Vec) else v
+        return unmarked((s(m(a[1], b[2]), m(a[2], b[1])), s(m(a[2], b[0]), m(a[0], b[2])),
+                         s(m(a[0], b[1]), m(a[1], b[0]))))
 
     def apply(self, A: Mat, v: Vec) -> Vec:
         """``A v``."""
-        return Vec(self.dot(row, v) for row in A.rows)
+        dot = self.dot
+        return unmarked((dot(A.rows[0], v), dot(A.rows[1], v), dot(A.rows[2], v)))
 
     def apply_T(self, A: Mat, v: Vec) -> Vec:
         """``Aᵀ v``."""
-        return Vec(self.dot((A[0, k], A[1, k], A[2, k]), v) for k in range(3))
+        (a, b, c), (d, e, f), (g, h, i) = A.rows
+        dot = self.dot
+        return unmarked((dot((a, d, g), v), dot((b, e, h), v), dot((c, f, i), v)))
 
     @staticmethod
     def is_zero(*parts) -> bool:
@@ -227,7 +254,7 @@ class Sparse:
 def symmetric(entry) -> Mat:
     """The symmetric 3×3 matrix with ``entry(k, l)`` for ``k ≤ l``: each pair formed once."""
     upper = {(k, l): entry(k, l) for k in range(3) for l in range(k, 3)}
-    return Mat(tuple(upper[min(k, l), max(k, l)] for l in range(3)) for k in range(3))
+    return unmarked_mat(tuple(tuple(upper[min(k, l), max(k, l)] for l in range(3)) for k in range(3)))
 
 
 @dataclass(frozen=True)
@@ -284,7 +311,7 @@ def in_parent(s: Sparse, inertia: Inertia, placement: Placement) -> Inertia:
     """The inertia seen from the parent's frame:
     ``Ī' = R Ī Rᵀ + 2 (p·u) 1 − (u pᵀ + p uᵀ)`` with ``u = R h + (m/2) p``, and ``h' = R h + m p``."""
     R, p, m, I = placement.R, placement.p, inertia.mass, inertia.rotational
-    RI = Mat(s.apply_T(I, row) for row in R.rows)                   # rows of R Ī (Ī symmetric)
+    RI = unmarked_mat(tuple(s.apply_T(I, row).x for row in R.rows))    # rows of R Ī (Ī symmetric)
     rotated = symmetric(lambda k, l: s.dot(RI.rows[k], R.rows[l]))
     half, two = s.backend.constant(1) / 2, s.backend.constant(2)
     shift = s.scale(s.scale(p, half), m)                             # (m/2) p
@@ -501,7 +528,7 @@ def coriolis_matrix(s: Sparse, bodies: list[BodyFrame], S: list, qd: list) -> li
         h = own[-1].first_moment
         c_dot = s.plus(v_o, s.cross(w, c))                              # the centre's velocity
         h_dot = s.scale(c_dot, m)
-        wJ = Mat(s.cross(w, (J[0, l], J[1, l], J[2, l])) for l in range(3))   # rows: ω × (column l of J_C)
+        wJ = unmarked_mat(tuple(s.cross(w, (J[0, l], J[1, l], J[2, l])).x for l in range(3)))  # ω × column l of J_C
         ch2 = s.mul(two, s.dot(c_dot, h))                                     # 2 ċ·h
         # Ī̇ = [ω]ₓJ − J[ω]ₓ + 2(ċ·h)1 − ċhᵀ − hċᵀ
         rate.append(Inertia(None, h_dot, symmetric(lambda k, l: s.sub(
