@@ -119,11 +119,12 @@ class Graph:
 
     def _evaluate_levels(self, values: dict) -> list | None:
         """Float64 values of the outputs, the nodes of one level and one operation at a time (a few NumPy calls a
-        level instead of one a node), or ``None`` where that does not fit (values of more than one dimension, or
-        more than :data:`LEVELS_BUDGET` values)."""
+        level instead of one a node), or ``None`` where that does not fit (no array among the values, values of more
+        than one dimension, or more than :data:`LEVELS_BUDGET` values)."""
         points = _points(values)
-        if any(np.ndim(v) > 1 for v in values.values()) or self.size * points > LEVELS_BUDGET or not self.size:
-            return None
+        dims = {np.ndim(v) for v in values.values()}
+        if dims - {0, 1} or 1 not in dims or self.size * points > LEVELS_BUDGET or not self.size:
+            return None                                  # scalars alone: node by node, in Python floats
         if getattr(self, "_plan", None) is None:
             object.__setattr__(self, "_plan", _levels_plan(self))
         symbols, constants, plan = self._plan
