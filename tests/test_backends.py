@@ -170,7 +170,7 @@ def test_derive_prints_the_canonical_form_formed_on_another_backend(backend):
 
     result = CliRunner().invoke(app, ["derive", "planar_2r", "--method", "newton_euler", "--backend", backend])
     assert result.exit_code == 0, result.output
-    assert "a[0,0] = " in result.output and "Q[1] = " in result.output
+    assert "a_11 = " in result.output and "Q_2 = " in result.output
     refused = CliRunner().invoke(app, ["derive", "planar_2r", "--method", "newton_euler", "--backend", backend,
                                        "--simplify"])
     assert refused.exit_code == 2 and f"the {backend} backend cannot simplify" in refused.output

@@ -126,8 +126,8 @@ def test_the_check_names_the_entry_where_a_result_differs_from_the_reference():
     bad = json.loads(json.dumps(good))
     bad["values"]["residuals"]["gamma"][1][0][1][0] += 0.5
     verdict = judge(bad, reference, 1e-8)
-    assert verdict["equivalent"] is False and "Γ[0,1,0] at state 1" in verdict["check"]
-    not_reduced = {**good, "reduced": False, "check": "affine in q̈: E[0] ..."}
+    assert verdict["equivalent"] is False and "Γ_12,1 at state 1" in verdict["check"]
+    not_reduced = {**good, "reduced": False, "check": "affine in q̈: E_1 ..."}
     assert judge(not_reduced, reference, 1e-8)["equivalent"] is False
     assert judge(good, None, 1e-8)["equivalent"] is None
 
@@ -209,7 +209,7 @@ def test_the_tau_check_names_the_joint_and_state_where_the_inverse_dynamics_diff
     wrong[2, 1] += 1e-3
     verdict = judge({**good, "values": {"tau": wrong.tolist()}}, reference, 1e-8)
     assert verdict["equivalent"] is False and verdict["check_status"] == "failed"
-    assert "τ[1] at state 2" in verdict["check"] and "pinocchio" in verdict["check"]
+    assert "τ_2 at state 2" in verdict["check"] and "pinocchio" in verdict["check"]
 
 
 def test_a_cell_that_raises_is_an_error_with_its_message_and_the_run_goes_on(tmp_path):

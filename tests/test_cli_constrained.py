@@ -55,8 +55,8 @@ def test_references_puts_the_engines_accelerations_and_multipliers_side_by_side(
 def test_derive_prints_the_constraint_jacobian_and_the_multiplier_terms():
     result = eombench("derive", "fourbar", "--method", "general_laws")
     assert result.returncode == 0, result.stderr
-    assert "J[cut.x,2] = l3*sin(q3)" in result.stdout
-    assert "Q^r[2] = l3*lam1*sin(q3) - l3*lam2*cos(q3)" in result.stdout
+    assert "J_13 = l3*sin(q3)" in result.stdout
+    assert "Q^r_3 = l3*lam1*sin(q3) - l3*lam2*cos(q3)" in result.stdout
 
 
 BAD_URDF_CYCLE = """<robot name="cycle">

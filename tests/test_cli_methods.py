@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import re
 
+import numpy as np
 import pytest
 import sympy as sp
 from plugins import use_entry_points
@@ -83,14 +84,15 @@ def test_methods_lists_a_broken_plugin_as_unavailable_and_does_not_crash(monkeyp
 # ---------------------------------------------------------------------------
 
 def textbook_entries() -> tuple[dict, dict]:
-    """The non-zero entries of the textbook (10.9) of ``planar_2r`` by their labels, and the names of the symbols."""
+    """The non-zero entries of the textbook (10.9) of ``planar_2r`` by their labels — the handout's, from 1, each
+    ``Γ_αβ,γ`` under both its names —, and the names of the symbols."""
     robot = get_robot("planar_2r")
     q = coordinates(SympyBackend(), 2).q
     a, G, Q = planar_2r_textbook(robot, q)
-    entries = {f"a[{i},{j}]": a[i][j] for i in range(2) for j in range(2)}
-    entries |= {f"Γ[{i},{j},{k}]": (G[i][j][k] + G[j][i][k]) / 2
-                for i in range(2) for j in range(i, 2) for k in range(2)}
-    entries |= {f"Q[{k}]": Q[k] for k in range(2)}
+    entries = {f"a_{i + 1}{j + 1}": a[i][j] for i in range(2) for j in range(2)}
+    entries |= {f"Γ_{i + 1}{j + 1},{k + 1}": (G[i][j][k] + G[j][i][k]) / 2
+                for i in range(2) for j in range(2) for k in range(2)}
+    entries |= {f"Q_{k + 1}": Q[k] for k in range(2)}
     names = {str(s): s for s in [*robot.parameters, *q]}
     return {label: e for label, e in entries.items() if sp.simplify(e) != 0}, names
 
@@ -103,14 +105,50 @@ def assert_textbook(printed: dict[str, str]) -> None:
         assert sp.simplify(sp.expand_trig(difference)) == 0, (label, text)
 
 
+def printed_entries(text: str) -> dict[str, str]:
+    """``label = expression`` lines of derive's text, a line ``Γ_12,1 = Γ_21,1 = e`` giving both labels."""
+    out = {}
+    for line in text.splitlines():
+        if re.match(r"(a|Γ|Q)_[0-9,]+ = ", line):
+            *labels, expression = line.split(" = ")
+            out |= dict.fromkeys(labels, expression)
+    return out
+
+
 def test_derive_text_prints_the_textbook_entries():
     result = run("derive", "planar_2r", "--method", "newton_euler")
     assert result.exit_code == 0, result.output
-    assert "a[0,0] = " in result.stdout and "cos(q2)" in result.stdout
-    printed = dict(line.split(" = ", 1) for line in result.stdout.splitlines()
-                   if re.match(r"(a|Γ|Q)\[[0-9,]+\] = ", line))
-    assert_textbook(printed)
+    assert "a_11 = " in result.stdout and "cos(q2)" in result.stdout
+    assert "indices 1..n" in result.stdout
+    assert_textbook(printed_entries(result.stdout))
     assert result.stderr == ""
+
+
+def test_summing_what_derive_prints_gives_the_engines_coriolis_and_centrifugal_terms():
+    """The issue's test: Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β over the printed entries (1-based, both names of Γ_12,γ) is
+    Pinocchio's ``C(q, q̇) q̇``, and ``Σ_α a_αγ q̈^α − Q_γ`` its ``M q̈ + g``, at a random state of the robot with
+    its default parameters."""
+    from eombench.benchmarks.engines import get_engine
+
+    result = run("derive", "planar_2r", "--method", "lagrange")
+    assert result.exit_code == 0, result.output
+    printed = printed_entries(result.stdout)
+    robot = get_robot("planar_2r")
+    rng = np.random.default_rng(4)
+    q, qd, qdd = (rng.uniform(-1.5, 1.5, 2) for _ in range(3))
+    values = {str(k): float(v) for k, v in robot.parameters.items()} | {"q1": q[0], "q2": q[1]}
+    number = {label: float(sp.sympify(text).subs(values)) for label, text in printed.items()}
+    entry = lambda label: number.get(label, 0.0)  # noqa: E731 - an entry derive leaves out is zero
+    h = [sum(entry(f"Γ_{al}{be},{g}") * qd[al - 1] * qd[be - 1] for al in (1, 2) for be in (1, 2)) for g in (1, 2)]
+    rest = [sum(entry(f"a_{al}{g}") * qdd[al - 1] for al in (1, 2)) - entry(f"Q_{g}") for g in (1, 2)]
+    with get_engine("pinocchio")(robot.numeric()) as engine:
+        pin = engine.evaluate(q, qd)
+    np.testing.assert_allclose(h, pin.h, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(rest, pin.M @ qdd + pin.g, rtol=1e-12, atol=1e-12)
+    only_half = dict(printed)
+    only_half.pop("Γ_21,1")                     # the old listing (α ≤ β only) would sum to another term
+    assert sum(float(sp.sympify(only_half.get(f"Γ_{al}{be},1", "0")).subs(values)) * qd[al - 1] * qd[be - 1]
+               for al in (1, 2) for be in (1, 2)) != pytest.approx(pin.h[0])
 
 
 def test_derive_json_parses_to_the_textbook_entries():
@@ -126,11 +164,12 @@ def test_derive_latex_is_an_align_environment():
     assert result.exit_code == 0, result.output
     text = result.stdout
     assert "\\begin{align*}" in text and "\\end{align*}" in text
-    assert text.index("\\begin{align*}") < text.index("a_{00} &= ") < text.index("\\end{align*}")
+    assert text.index("\\begin{align*}") < text.index("a_{11} &= ") < text.index("\\end{align*}")
     assert "\\cos{\\left(q_{2} \\right)}" in text
     body = text[text.index("\\begin{align*}"):]
     assert all(line.startswith("%") for line in text[:text.index("\\begin{align*}")].splitlines())
-    assert body.count(" \\\\") == len(textbook_entries()[0])
+    assert "\\Gamma_{12,1} = \\Gamma_{21,1} &= " in body
+    assert body.count(" \\\\") == len(textbook_entries()[0]) - 1          # Γ_12,1 and Γ_21,1 on one line
 
 
 # ---------------------------------------------------------------------------

@@ -64,7 +64,7 @@ def test_a_flipped_reaction_is_caught_by_the_multiplier_check_and_named():
     reduced = reduction.reduce_formed(FlippedReaction().form(robot.exact()), points)
     failed = {c.name: c.detail for c in reduced.checks if not c.ok}
     assert set(failed) == {reduction.MULTIPLIER_CHECK}               # a, Γ, Q and the structure are untouched
-    assert "∂E[0]/∂λ[0] (cut.x)" in failed[reduction.MULTIPLIER_CHECK]
+    assert "∂E_1/∂λ_1 (cut.x)" in failed[reduction.MULTIPLIER_CHECK]
 
 
 def test_a_method_that_ignores_the_constraints_fails_the_multiplier_check():

@@ -119,7 +119,7 @@ def test_a_coriolis_matrix_without_its_momentum_term_fails_the_exact_check(monke
     monkeypatch.setattr(crba, "force_cross", _without_momentum)
     x = reduction.reduce_formed(crba.Method().form(robot, "sympy"), points)
     check = next(c for c in x.checks if c.name == "own C = Γ q̇ (10.6)")
-    assert not check.ok and check.detail.startswith("C[")
+    assert not check.ok and check.detail.startswith("C_")
     assert all(c.ok for c in x.checks if c is not check)                 # only its own C is wrong
 
 
@@ -260,7 +260,7 @@ def test_a_broken_twin_fails(monkeypatch, defect, wrong):
     monkeypatch.setattr(crba, defect, wrong)
     x = reduction.reduce_formed(crba.Method().form(robot, "sympy"), points)
     agreement = reduction.agreement(x, y, points)
-    assert not agreement["equal"] and agreement["detail"].startswith("a[")
+    assert not agreement["equal"] and agreement["detail"].startswith("a_")
     assert not x.ok                                       # Γ read off E is no longer the Christoffel symbols of a
     assert not next(c for c in x.checks if c.name.startswith("Γ = Christoffel")).ok
 

@@ -127,7 +127,7 @@ def test_a_gibbs_function_without_the_factor_2_of_its_gyroscopic_term_fails():
     x = _reduce(HalfGyroscopic(), robot, points)
     y = _reduce(get_method("newton_euler"), robot, points)
     pair = reduction.agreement(x, y, points)
-    assert not pair["equal"] and pair["detail"].startswith("Γ["), pair["detail"]
+    assert not pair["equal"] and pair["detail"].startswith("Γ_"), pair["detail"]
     failed = {c.name for c in x.checks if not c.ok}
     assert failed == {"Γ = Christoffel symbols of a (8.20)", "Ṁ − 2C skew-symmetric"}, failed
 

@@ -180,7 +180,7 @@ def test_a_flipped_sign_in_the_generalized_inertia_forces_fails_the_agreement_al
     points, wrong = _exact(robot, FlippedInertiaForces())
     assert not _failed(wrong)                                                     # every identity holds
     pair = reduction.agreement(wrong, _newton_euler("planar_2r", robot, points), points)
-    assert not pair["equal"] and pair["detail"].startswith("a[0,0]")
+    assert not pair["equal"] and pair["detail"].startswith("a_11")
 
 
 def test_a_flipped_gyroscopic_term_fails_the_agreement_and_the_christoffel_identity(monkeypatch):

@@ -200,7 +200,7 @@ def test_a_wrong_sign_in_8_20_is_caught():
     assert "Γ = Christoffel symbols of a (8.20)" in {c.name for c in wrong.checks if not c.ok}
     _, _, right = reduced("spatial_chain", "newton_euler")
     pair = reduction.agreement(wrong, right, reduced("spatial_chain", "newton_euler")[1])
-    assert not pair["equal"] and pair["detail"].startswith("Γ[")
+    assert not pair["equal"] and pair["detail"].startswith("Γ_")
 
 
 # ---------------------------------------------------------------------------

@@ -122,7 +122,7 @@ def state_named(detail: str) -> int:
 
 
 def two_values(pattern: str, detail: str) -> tuple[float, float]:
-    """The two numbers a detail reports, e.g. ``a[0,1] = 1.5 but a[1,0] = 2.5 at ...``."""
+    """The two numbers a detail reports, e.g. ``a_12 = 1.5 but a_21 = 2.5 at ...``."""
     found = re.match(pattern.replace("NUMBER", r"(-?[0-9.]+(?:e[+-]?[0-9]+)?)"), detail)
     assert found, detail
     return float(found.group(1)), float(found.group(2))
@@ -166,7 +166,7 @@ def test_newton_euler_residuals_pass_every_check(planar):
     assert result.ok and result.canonical is not None
 
 
-# (defect added to E[γ], the checks it must fail, the checks it cannot fail), derived by hand at probes
+# (defect added to E_γ, the checks it must fail, the checks it cannot fail), derived by hand at probes
 # w (q̈), v (q̇), u (τ) with no zero component:
 #   E(2w) − 2E(w) + E(0),  E(v, w) − E(v) − E(w) + E(0),  E(v) − E(−v),  E(2v) − 4E(v) + 3E(0),  E(u) − E(0) + u.
 DEFECTS = {
@@ -188,7 +188,7 @@ def test_a_defect_fails_its_check_naming_the_residual_and_the_state(planar, defe
     for start in must_fail:
         failed = check(result, start)
         assert failed.ok is False, start
-        assert failed.detail.startswith(f"E[{gamma}] at state "), failed.detail
+        assert failed.detail.startswith(f"E_{gamma + 1} at state "), failed.detail
         assert 0 <= state_named(failed.detail) < planar.points.count
     for start in cannot_fail:
         assert check(result, start).ok, (start, check(result, start).detail)
@@ -209,7 +209,7 @@ def test_a_function_of_a_velocity_is_rejected_naming_the_residual(planar):
     assert result.canonical is None
     (failed,) = result.checks
     assert failed.name.startswith(EXACTLY_EVALUABLE) and failed.ok is False
-    assert failed.detail.startswith("E[1] at state 0 (q = "), failed.detail
+    assert failed.detail.startswith("E_2 at state 0 (q = "), failed.detail
     assert "trigonometric" in failed.detail
 
 
@@ -223,7 +223,7 @@ def test_every_structural_test_sees_its_defect_in_every_coordinate_at_every_prob
                                  (NO_LINEAR, x.qd[k]), (QUADRATIC, x.qd[k] ** 3), (DRIVES, 2 * x.tau[k])):
                 failed = check(gantry_case.reduce(gantry_case.with_extra(k, extra), seed=seed), start)
                 assert not failed.ok, (seed, k, start)
-                assert failed.detail.startswith(f"E[{k}] at state "), failed.detail
+                assert failed.detail.startswith(f"E_{k + 1} at state "), failed.detail
 
 
 # ---------------------------------------------------------------------------
@@ -275,11 +275,11 @@ def test_own_textbook_values_equal_the_reduction(planar):
 
 
 @pytest.mark.parametrize("where, delta_of, entry", [
-    ("a", (1, 0), "a[1,0]"),
-    ("a", (0, 1), "a[0,1]"),
-    ("G", (0, 1, 0), "Γ[0,1,0]"),
-    ("G", (1, 1, 1), "Γ[1,1,1]"),
-    ("Q", (1,), "Q[1]"),
+    ("a", (1, 0), "a_21"),
+    ("a", (0, 1), "a_12"),
+    ("G", (0, 1, 0), "Γ_12,1"),
+    ("G", (1, 1, 1), "Γ_22,2"),
+    ("Q", (1,), "Q_2"),
 ])
 def test_a_wrong_own_entry_is_named(planar, where, delta_of, entry):
     own = dict(zip("aGQ", planar_2r_textbook(planar.formed.robot, planar.x.q)))
@@ -317,37 +317,37 @@ def test_identities_hold_for_newton_euler(spec):
 
 
 def test_a_velocity_term_that_is_not_christoffel_is_named(planar):
-    """``q̇₁ q̇₂ cos q₁`` added to E[0] is still form (10.9) but adds ``cos q₁ / 2`` to Γ^s[0,1,0] only."""
+    """``q̇₁ q̇₂ cos q₁`` added to E_1 is still form (10.9) but adds ``cos q₁ / 2`` to Γ^s_12,1 only."""
     x = planar.x
     result = planar.reduce(planar.with_extra(0, x.qd[0] * x.qd[1] * sp.cos(x.q[0])))
     for start in (*STRUCTURE, SYMMETRIC):
         assert check(result, start).ok, start
     failed = check(result, CHRISTOFFEL)
     assert failed.ok is False
-    assert failed.detail.startswith("Γ[0,1,0] = "), failed.detail
+    assert failed.detail.startswith("Γ_12,1 = "), failed.detail
     s = state_named(failed.detail)
-    found, christoffel = two_values(r"Γ\[0,1,0\] = NUMBER but the Christoffel symbol of a is NUMBER at", failed.detail)
+    found, christoffel = two_values(r"Γ_12,1 = NUMBER but the Christoffel symbol of a is NUMBER at", failed.detail)
     assert found - christoffel == pytest.approx(float(cos_sin(planar.points.t[s, 0])[0]) / 2, abs=1e-12)
     assert check(result, SKEW).ok is False
-    assert check(result, SKEW).detail.startswith("(Ṁ − 2C)[")
+    assert check(result, SKEW).detail.startswith("(Ṁ − 2C)_")
 
 
 def test_a_wrong_velocity_term_in_another_equation_is_named(planar):
     x = planar.x
     failed = check(planar.reduce(planar.with_extra(1, x.qd[1] ** 2 * sp.sin(x.q[0]))), CHRISTOFFEL)
-    assert failed.detail.startswith("Γ[1,1,1] = "), failed.detail
-    found, christoffel = two_values(r"Γ\[1,1,1\] = NUMBER but the Christoffel symbol of a is NUMBER at", failed.detail)
+    assert failed.detail.startswith("Γ_22,2 = "), failed.detail
+    found, christoffel = two_values(r"Γ_22,2 = NUMBER but the Christoffel symbol of a is NUMBER at", failed.detail)
     s = state_named(failed.detail)
     assert found - christoffel == pytest.approx(float(cos_sin(planar.points.t[s, 0])[1]), abs=1e-12)
 
 
 def test_an_asymmetric_metric_is_named(planar):
-    """``(2 + cos q₂) q̈₂`` added to E[0] adds ``2 + cos q₂`` to a[1,0] (a[α,γ] = ∂E_γ/∂q̈^α) only."""
+    """``(2 + cos q₂) q̈₂`` added to E_1 adds ``2 + cos q₂`` to a_21 (a_αγ = ∂E_γ/∂q̈^α) only."""
     x = planar.x
     failed = check(planar.reduce(planar.with_extra(0, (2 + sp.cos(x.q[1])) * x.qdd[1])), SYMMETRIC)
     assert failed.ok is False
-    assert failed.detail.startswith("a[0,1] = ") and " but a[1,0] = " in failed.detail, failed.detail
-    upper, lower = two_values(r"a\[0,1\] = NUMBER but a\[1,0\] = NUMBER at", failed.detail)
+    assert failed.detail.startswith("a_12 = ") and " but a_21 = " in failed.detail, failed.detail
+    upper, lower = two_values(r"a_12 = NUMBER but a_21 = NUMBER at", failed.detail)
     s = state_named(failed.detail)
     assert lower - upper == pytest.approx(2 + float(cos_sin(planar.points.t[s, 1])[0]), abs=1e-12)
 
@@ -395,7 +395,7 @@ def test_agreement_of_a_method_with_itself_and_with_a_wrong_twin(planar):
     assert wrong.ok   # still form (10.9), every identity holds: only a comparison finds it
     differ = reduction.agreement(honest, wrong, planar.points)
     assert differ["equal"] is False
-    assert differ["detail"].startswith("Q[0] at state "), differ["detail"]
+    assert differ["detail"].startswith("Q_1 at state "), differ["detail"]
     assert differ["max_rel_error"] == 2.0     # |Q − (−Q)| / |Q|
     mine, theirs = (float(v) for v in re.findall(r"gives (\S+), flipped_gravity (\S+)$", differ["detail"])[0])
     assert mine == -theirs != 0

@@ -224,7 +224,7 @@ def test_verify_names_the_entry_a_wrong_method_gets_wrong(monkeypatch, planar):
     assert [(m["name"], m["status"]) for m in report["methods"]] == [("newton_euler", "ok"), ("flipped_gravity", "ok")]
     (pair,) = report["pairs"]
     assert (pair["a"], pair["b"], pair["equal"]) == ("newton_euler", "flipped_gravity", False)
-    assert pair["detail"].startswith("Q[0] at state "), pair["detail"]
+    assert pair["detail"].startswith("Q_1 at state "), pair["detail"]
     assert pair["max_rel_error"] == 2.0                      # Q against −Q
     # Still form (10.9), with every identity: only the comparisons can see it.
     assert all(c["ok"] for c in report["identities"])
@@ -238,7 +238,7 @@ def test_verify_names_the_entry_a_wrong_method_gets_wrong(monkeypatch, planar):
             assert row["max_rel"]["g"] == pytest.approx(2.0)      # g against −g
             assert row["max_rel"]["M"] <= 1e-9 and row["max_rel"]["h"] <= 1e-9
     sentences = failures(report)
-    assert "methods 'newton_euler' and 'flipped_gravity' disagree: Q[0] at state " in "\n".join(sentences)
+    assert "methods 'newton_euler' and 'flipped_gravity' disagree: Q_1 at state " in "\n".join(sentences)
     assert sum("'flipped_gravity' disagrees with" in s for s in sentences) == 3
     assert not any("'newton_euler' disagrees" in s for s in sentences)
 
@@ -248,10 +248,10 @@ def test_verify_names_an_asymmetric_metric_and_the_first_wrong_entry(monkeypatch
     report = verify(planar, ["newton_euler", "heavier_in_one_equation"], states=2, timeout=60, engines=())
     assert report["ok"] is False and report["engines"] == []
     (pair,) = report["pairs"]
-    assert pair["detail"].startswith("a[0,0] at state "), pair["detail"]
+    assert pair["detail"].startswith("a_11 at state "), pair["detail"]
     failed = {c["name"]: c["detail"] for c in report["identities"]
               if c["method"] == "heavier_in_one_equation" and not c["ok"]}
-    assert failed["a symmetric"].startswith("a[0,1] = ")
+    assert failed["a symmetric"].startswith("a_12 = ")
     assert all(c["ok"] for c in report["identities"] if c["method"] == "newton_euler")
 
 
@@ -311,4 +311,4 @@ def test_verify_reports_residuals_that_cannot_be_reduced_exactly(monkeypatch, pl
     assert report["ok"] is False and report["pairs"] == []
     failed = [c for c in report["identities"] if not c["ok"]]
     assert [c["method"] for c in failed] == ["velocity_sine"]
-    assert failed[0]["detail"].startswith("E[1] at state 0 (q = ")
+    assert failed[0]["detail"].startswith("E_2 at state 0 (q = ")

@@ -135,6 +135,21 @@ def _runs_on(method: str) -> list[str]:
     return list(PEERS[method].backends) if method in PEERS else list(BACKENDS)
 
 
+def _with_peer_engines(methods: list[str], backends: list[str],
+                       methods_text: str | None) -> tuple[list[str], list[str]]:
+    """``backends`` with the engine of each peer named in ``--methods`` that none of them runs on (a user who names a
+    peer wants it run, and it runs on its own engine only), and one sentence per engine so added."""
+    if methods_text is None:
+        return backends, []
+    added, notes = list(backends), []
+    for method in methods:
+        if method in PEERS and not any(b in _runs_on(method) for b in added):
+            engine = _runs_on(method)[0]
+            added.append(engine)
+            notes.append(f"--backends: added {engine} for the peer {method}, which runs on it only")
+    return added, notes
+
+
 def _check_plan(units: int, unit: str, methods: list[str], backends: list[str], repeat: int,
                 methods_text: str | None, backends_text: str | None, targets: int = 1) -> None:
     """The plan has cells, each named method a backend to run on, each named backend a method, and not
@@ -220,7 +235,8 @@ class _Progress:
 
     def __call__(self, event: str, info: dict) -> None:
         if event == "start":
-            self.task = self.progress.add_task("starting", total=info["total"], completed=info["already"])
+            self.task = self.progress.add_task("starting", total=info["total"],
+                                               completed=info["already"] + info.get("refused", 0))
             for text in info.get("repaired", ()):
                 self._line(text)
             if info["already"]:
@@ -248,7 +264,7 @@ class _Progress:
                 self.running.remove(label)
             row = info["row"]
             if self.task is None:                # rows written before the run starts (refused, or after a kill)
-                return                           # are counted in its "already"
+                return                           # are counted in its "already" and "refused"
             self.progress.update(self.task, advance=1, description=self._describe())
             if self.quiet:
                 seconds = row.get("canonical_s") if row.get("canonical_s") is not None else row.get("equations_s")
@@ -257,8 +273,11 @@ class _Progress:
                     extra += f"; check {row.get('check_status')} {row['check_s']:.3g} s"
                 self._line(f"[{time.perf_counter() - self.start:7.1f} s] {label}: {row['status']} {extra}")
 
-    def _line(self, text: str) -> None:
+    def line(self, text: str) -> None:
+        """One line on stderr, above the live display."""
         self.console.print(escape(text), highlight=False)
+
+    _line = line
 
 
 def _check_and_run(make_plan, units, unit: str, methods: str | None, backends: str | None, repeat: int,
@@ -272,20 +291,23 @@ def _check_and_run(make_plan, units, unit: str, methods: str | None, backends: s
     folder = writable_folder(out, store=STORE_FILE)
     _dask_address(dask)
     method_list, backend_list = _methods(methods), _backends(backends)
+    backend_list, notes = _with_peer_engines(method_list, backend_list, methods)
     unit_list = units()
     _check_plan(len(unit_list), unit, method_list, backend_list, repeat, methods, backends, len(target))
     executor = _Executor(jobs, dask)             # an unreachable --dask is refused here
     try:
         make_folder(folder)                      # the last check, before the plan
         plan = make_plan(unit_list, method_list, backend_list, repeat, target, **limits)
-        return _run(plan, out, executor, quiet)
+        return (*_run(plan, out, executor, quiet, notes), notes)
     finally:
         executor.close()
 
 
-def _run(plan, out: str, executor: _Executor, quiet: bool):
+def _run(plan, out: str, executor: _Executor, quiet: bool, notes: list[str] = ()):
     with Store(out) as store:
         with _Progress(quiet) as progress:
+            for note in notes:
+                progress.line(note)
             written = Runner(plan, store, executor.executor, executor.jobs, progress).run()
         frame = load(store.path)
 
@@ -482,16 +504,18 @@ def _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask=None):
         raise InputError(f"--tol must be a finite non-negative number, got {tol:g}")
 
 
-def _finish(frame, written, json_output, printer, strict_peers: bool = False):
+def _finish(frame, written, json_output, printer, strict_peers: bool = False, notes: list[str] = ()):
     failures, peer_failures = _failures(written, strict_peers)
     if json_output:
         print_json({"rows": len(frame), "failures": failures, "peer_failures": peer_failures,
-                    "summary": printer(None)})
+                    "notes": list(notes), "summary": printer(None)})
     else:
         console = stdout_console()
         if not console.is_terminal:
             console = Console(highlight=False, width=170)     # tables in files and pipes are not cut at 80
         printer(console)
+        for note in notes:
+            console.print(escape(note))
         for f in peer_failures:
             console.print(f"[yellow]peer (not counted; --strict-peers counts it): {escape(f)}[/yellow]")
         for f in failures:
@@ -530,9 +554,10 @@ def bench_command(
     """
 
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)
-    frame, written, path = _check_and_run(bench_plan, lambda: _robots(robots), "robot", methods, backends, repeat,
-                                          target, out, jobs, dask, quiet or json_output, timeout=timeout,
-                                          check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force)
+    frame, written, path, notes = _check_and_run(bench_plan, lambda: _robots(robots), "robot", methods, backends,
+                                                 repeat, target, out, jobs, dask, quiet or json_output,
+                                                 timeout=timeout, check_timeout=check_timeout, memory_mb=memory,
+                                                 tol=tol, force=force)
     table = summary(frame)
 
     def printer(console):
@@ -540,7 +565,7 @@ def bench_command(
             return table.to_dict(orient="records")
         print_bench_summary(table, console, path)
 
-    _finish(frame, written, json_output, printer, strict_peers)
+    _finish(frame, written, json_output, printer, strict_peers, notes)
 
 
 def scale_command(
@@ -574,10 +599,10 @@ def scale_command(
 
     sizes = parse_sizes(n, MAX_CHAIN_DOF, family)  # refused before any cell or reference is formed
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)
-    frame, written, path = _check_and_run(functools.partial(scale_plan, family), lambda: sizes, "size", methods,
-                                          backends, repeat, target, out, jobs, dask, quiet or json_output,
-                                          timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol,
-                                          force=force)
+    frame, written, path, notes = _check_and_run(functools.partial(scale_plan, family), lambda: sizes, "size",
+                                                 methods, backends, repeat, target, out, jobs, dask,
+                                                 quiet or json_output, timeout=timeout, check_timeout=check_timeout,
+                                                 memory_mb=memory, tol=tol, force=force)
     table = scale_summary(frame)
 
     def printer(console):
@@ -585,4 +610,4 @@ def scale_command(
             return table.to_dict(orient="records")
         print_scale_summary(table, console, path, 3)
 
-    _finish(frame, written, json_output, printer, strict_peers)
+    _finish(frame, written, json_output, printer, strict_peers, notes)

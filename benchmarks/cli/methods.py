@@ -92,7 +92,9 @@ def derive_command(
 ) -> None:
     """Print the form (10.9) a method formed: a, the non-zero Christoffel symbols Γ, and Q.
 
-    Entries are 0-based: a[α,γ], Γ[α,β,γ] (symmetrized in α, β), Q[γ].
+    Entries are numbered from 1, as in the handout: a_αγ, Γ_αβ,γ (symmetrized in α, β; an entry with α ≠ β is
+    printed under both its names, Γ_12,1 = Γ_21,1, so that summing the printed entries gives the terms of (10.9)),
+    Q_γ. JSON: the same labels (each Γ under both names) and "index_base": 1.
     """
 
     if output_format not in ("text", "latex", "json"):

@@ -10,6 +10,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 
+from eombench import notation
 from eombench.benchmarks.cli.common import (
     JsonOption,
     check_seed,
@@ -124,7 +125,7 @@ def _print_constrained_references(console, c: dict) -> None:
     for name in names:
         table.add_column(name, justify="right")
     for k in range(len(state["q"])):
-        table.add_row(f"q''[{k}]", *(f"{state['engines'][name]['qdd'][k]:.10g}" for name in names))
+        table.add_row(notation.label("q̈", (k,)), *(f"{state['engines'][name]['qdd'][k]:.10g}" for name in names))
     for k, label in enumerate(c["rows"]):
         table.add_row(f"λ {escape(label)}", *(f"{state['engines'][name]['lam'][k]:.10g}" for name in names))
     console.print(table)

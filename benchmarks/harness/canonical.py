@@ -14,9 +14,10 @@ from dataclasses import dataclass
 
 import sympy as sp
 
+from eombench import notation
 from eombench.graph import dag, sympy_reader
 from eombench.methods.base import MHG, Formed
-from eombench.robots.constraints import row_labels
+from eombench.methods.steps import for_display, rows_text
 
 
 @dataclass
@@ -125,84 +126,101 @@ def mhg_expressions(terms: MHG) -> list:
     return [e for row in terms.M for e in row] + list(terms.h) + list(terms.g)
 
 
-def form_entries(form: CanonicalForm):
+def indexed_entries(form: CanonicalForm):
+    """``(symbol, index groups, expression)`` of every distinct entry, 0-based as Python holds them: ``a_αγ``, the
+    symmetrized ``Γ_αβ,γ`` for ``α ≤ β`` (``Γ_βα,γ`` is the same expression), ``Q_γ``."""
     n = len(form.Q)
     for i in range(n):
         for j in range(n):
-            yield f"a[{i},{j}]", form.a[i][j]
+            yield "a", ((i, j),), form.a[i][j]
     for i in range(n):
         for j in range(i, n):
             for k in range(n):
-                yield f"Γ[{i},{j},{k}]", form.gamma[i][j][k]
+                yield "Γ", ((i, j), (k,)), form.gamma[i][j][k]
     for k in range(n):
-        yield f"Q[{k}]", form.Q[k]
+        yield "Q", ((k,),), form.Q[k]
+
+
+def form_entries(form: CanonicalForm):
+    """``(label, expression)`` of every distinct entry (:func:`indexed_entries`), labelled in the handout's
+    notation, from 1: ``a_12``, ``Γ_12,1``, ``Q_1``."""
+    for symbol, groups, e in indexed_entries(form):
+        yield notation.label(symbol, *groups), e
+
+
+def _twins(symbol: str, groups: tuple) -> list[tuple]:
+    """The index groups an entry stands for: ``Γ_αβ,γ`` and ``Γ_βα,γ`` for ``α ≠ β`` (one symmetric value, two
+    terms of the sum in (10.9)); every other entry, itself."""
+    if symbol == "Γ" and groups[0][0] != groups[0][1]:
+        (al, be), rest = groups[0], groups[1:]
+        return [groups, ((be, al), *rest)]
+    return [groups]
 
 
 LARGE = 4000  # operations (written out) above which text output uses shared subexpressions
 
+INDICES_NOTE = ("indices 1..n as in the handout; Γ is symmetric in α, β and each entry with α ≠ β is listed under "
+                "both its names, Γ_αβ,γ = Γ_βα,γ, so that the sum over all α, β of the listed entries is (10.9)'s")
+"""What ``derive`` says of its entries: how they are numbered and how to sum them."""
+
 
 def render(form: CanonicalForm, fmt: str = "text", title: str = "") -> str:
-    """``text``, ``latex`` or ``json`` of the non-zero entries."""
-
-
+    """``text``, ``latex`` or ``json`` of the non-zero entries of ``a``, ``Γ`` and ``Q``, labelled from 1
+    (:mod:`eombench.notation`), each ``Γ_αβ,γ`` with ``α ≠ β`` under both its names (:data:`INDICES_NOTE`)."""
     b = form.formed.backend
-    entries = [(label, b.to_sympy(e)) for label, e in form_entries(form)]
-    entries = [(label, e) for label, e in entries if e != 0]
+    entries = [(symbol, groups, b.to_sympy(e)) for symbol, groups, e in indexed_entries(form)]
+    entries = [(symbol, groups, e) for symbol, groups, e in entries if e != 0]
     constraint = _constraint_entries(form)
     if fmt == "json":
         out = {"robot": form.formed.robot.name, "method": form.formed.method,
-               "entries": {label: str(e) for label, e in entries}}
+               "index_base": notation.INDEX_BASE, "form": notation.FORM_10_9, "indices": INDICES_NOTE,
+               "entries": {notation.label(symbol, *twin): str(e) for symbol, groups, e in entries
+                           for twin in _twins(symbol, groups)}}
         if constraint:
             out["constraint_jacobian"] = {label: str(e) for label, e in constraint[0]}
             out["multiplier_terms"] = {label: str(e) for label, e in constraint[1]}
         return json.dumps(out, indent=2, ensure_ascii=False)
-    graph = sympy_reader.from_sympy([e for _, e in entries])
+    graph = sympy_reader.from_sympy([e for _, _, e in entries])
     before, after = dag.count_operations(graph)
-    head = [title, f"form (10.9): sum_a a[a,g] q''_a + sum_ab Γ[a,b,g] q'_a q'_b = Q[g] + tau[g]"
-            f"   ({before} operations written out, {after} with shared subexpressions)", ""]
+    head = [title, f"form (10.9): {notation.FORM_10_9}   ({before} operations written out, {after} with shared "
+                   "subexpressions)", INDICES_NOTE, ""]
     if fmt == "latex":
-        sym = {"a": "a", "Γ": r"\Gamma", "Q": "Q"}
+        symbols = {"a": "a", "Γ": r"\Gamma", "Q": "Q"}
         lines = [r"\begin{align*}"]
-        for label, e in entries:
-            kind, idx = label.split("[")
-            lines.append(f"{sym[kind]}_{{{idx.rstrip(']').replace(',', '')}}} &= {sp.latex(e)} \\\\")
+        for symbol, groups, e in entries:
+            names = " = ".join(notation.latex_label(symbols[symbol], *twin) for twin in _twins(symbol, groups))
+            lines.append(f"{names} &= {sp.latex(for_display(e))} \\\\")
         lines.append(r"\end{align*}")
         if constraint:
-            names = {v: rf"\lambda_{{{k + 1}}}"
-                     for k, v in enumerate(b.to_sympy(v) for v in form.formed.coordinates.lam)}
-            lines += [r"\begin{align*}"] + [f"{_latex_label(label)} &= {sp.latex(e, symbol_names=names)} \\\\"
-                                              for label, e in constraint[0] + constraint[1]] + [r"\end{align*}"]
+            lines += [r"\begin{align*}"] + [f"{latex} &= {sp.latex(for_display(e))} \\\\"
+                                              for latex, e in constraint[2]] + [r"\end{align*}"]
         return "\n".join(["% " + h for h in head if h] + lines)
+    labels = [" = ".join(notation.label(symbol, *twin) for twin in _twins(symbol, groups))
+              for symbol, groups, _ in entries]
     tail = []
     if constraint:
-        tail = ["", "(10.40): + λ_ν ∂f^ν/∂q^γ on the right; the constraint Jacobian J[ν,γ] = ∂f^ν/∂q^γ as the method "
-                    "formed it (−∂E_γ/∂λ_ν), rows " + ", ".join(_row_names(form))]
+        tail = ["", "(10.40): + λ_ν ∂f^ν/∂q^γ on the right; the constraint Jacobian J_νγ = ∂f^ν/∂q^γ as the method "
+                    "formed it (−∂E_γ/∂λ_ν), rows " + rows_text(form.formed.robot)]
         tail += [f"{label} = {e}" for label, e in constraint[0]]
-        tail += ["", "multiplier terms of each equation, Q^r[γ] = Σ_ν λ_ν J[ν,γ] (the reaction of the cut):"]
+        tail += ["", "multiplier terms of each equation, Q^r_γ = Σ_ν λ_ν J_νγ (the reaction of the cut):"]
         tail += [f"{label} = {e}" for label, e in constraint[1]]
     if before > LARGE:
-        return "\n".join(head + dag.to_program(graph, [label for label, _ in entries]) + tail)
-    return "\n".join(head + [f"{label} = {e}" for label, e in entries] + tail)
-
-
-def _row_names(form: CanonicalForm) -> list[str]:
-    return row_labels(form.formed.robot)
+        return "\n".join(head + dag.to_program(graph, labels) + tail)
+    return "\n".join(head + [f"{label} = {e}" for label, (_, _, e) in zip(labels, entries)] + tail)
 
 
 def _constraint_entries(form: CanonicalForm):
-    """``(J entries, multiplier terms)`` as sympy ``(label, expr)`` pairs, or ``None``."""
+    """``(J entries, multiplier terms, LaTeX of both)``: sympy ``(label, expr)`` pairs labelled from 1 (``J_21`` is
+    ``∂f^2/∂q^1``, ``Q^r_1``), or ``None``."""
     if form.J is None:
         return None
     b, x = form.formed.backend, form.formed.coordinates
-    names = _row_names(form)
     n = len(form.Q)
     J = [[b.to_sympy(e) for e in row] for row in form.J]
     lam = [b.to_sympy(v) for v in x.lam]
-    jacobian = [(f"J[{names[nu]},{g}]", J[nu][g]) for nu in range(len(J)) for g in range(n) if J[nu][g] != 0]
-    terms = [(f"Q^r[{g}]", sum((lam[nu] * J[nu][g] for nu in range(len(J))), 0)) for g in range(n)]
-    return jacobian, terms
-
-
-def _latex_label(label: str) -> str:
-    kind, idx = label.split("[", 1)
-    return f"{'Q^r' if kind == 'Q^r' else 'J'}_{{{idx.rstrip(']').replace('_', chr(92) + '_')}}}"
+    jacobian = [((nu, g), J[nu][g]) for nu in range(len(J)) for g in range(n) if J[nu][g] != 0]
+    terms = [(g, sum((lam[nu] * J[nu][g] for nu in range(len(J))), 0)) for g in range(n)]
+    latex = ([(notation.latex_label("J", (nu, g)), e) for (nu, g), e in jacobian]
+             + [(notation.latex_label("Q^r", (g,)), e) for g, e in terms])
+    return ([(notation.label("J", (nu, g)), e) for (nu, g), e in jacobian],
+            [(notation.label("Q^r", (g,)), e) for g, e in terms], latex)

@@ -37,6 +37,7 @@ import numpy as np
 
 from eombench.graph import dag
 from eombench.methods.base import Formed
+from eombench.notation import label
 from eombench.robots.assembly import constraint_graph, numerics
 from eombench.robots.constraints import row_labels
 
@@ -82,17 +83,17 @@ class Canonical:
         return {"M": np.transpose(a, (0, 2, 1)), "C": C, "h": np.einsum("sga,sa->sg", C, qd), "g": -Q}
 
     def entries(self):
-        """``(label, values over states)`` for every entry, for comparisons."""
+        """``(label, values over states)`` for every entry, for comparisons; labelled from 1 (``a_12``, ``Γ_12,1``)."""
         S, n = self.Q.shape
         for al in range(n):
             for g in range(n):
-                yield f"a[{al},{g}]", self.a[:, al, g]
+                yield label("a", (al, g)), self.a[:, al, g]
         for al in range(n):
             for be in range(al, n):
                 for g in range(n):
-                    yield f"Γ[{al},{be},{g}]", self.gamma[:, al, be, g]
+                    yield label("Γ", (al, be), (g,)), self.gamma[:, al, be, g]
         for g in range(n):
-            yield f"Q[{g}]", self.Q[:, g]
+            yield label("Q", (g,)), self.Q[:, g]
 
 
 @dataclass
@@ -353,16 +354,17 @@ def _structure_checks(name: str, E: np.ndarray, probes: _ProbeSet, canonical: Ca
     else:
         scale = np.maximum(np.max(np.abs(E.astype(float)), axis=(0, 2)), 1e-300)     # per state
         failing = lambda residue: ~(np.abs(residue.astype(float)) <= tolerance * scale[None, :])  # noqa: E731
-    for label, residue in tests:
+    for title, residue in tests:
         mask = failing(residue)
         bad = [(g, s) for g in range(n) for s in range(residue.shape[1]) if mask[g, s]]
         if bad:
             g, s = bad[0]
-            detail = (f"E[{g}] at {points.describe(s)}: the test quantity is {float(residue[g, s]):.6g}, not 0 "
+            detail = (f"{label('E', (g,))} at {points.describe(s)}: the test quantity is "
+                      f"{float(residue[g, s]):.6g}, not 0 "
                       f"({len(bad)} of {residue.size} entries fail)")
-            checks.append(Check(name, label, False, detail))
+            checks.append(Check(name, title, False, detail))
         else:
-            checks.append(Check(name, label, True))
+            checks.append(Check(name, title, True))
     return checks
 
 
@@ -389,7 +391,8 @@ def _multiplier_check(name: str, E: np.ndarray, probes: _ProbeSet, jacobian: np.
         return Check(name, MULTIPLIER_CHECK, True)
     nu, g, s, got, want = bad[0]
     return Check(name, MULTIPLIER_CHECK, False,
-                 f"∂E[{g}]/∂λ[{nu}] ({labels[nu]}) at {points.describe(s)} is {float(got):.17g}, but −∂f/∂q from "
+                 f"∂{label('E', (g,))}/∂{label('λ', (nu,))} ({labels[nu]}) at {points.describe(s)} is "
+                 f"{float(got):.17g}, but −∂f/∂q from "
                  f"the constraint is {float(want):.17g} ({len(bad)} of {m * n * S} entries fail)")
 
 
@@ -482,12 +485,13 @@ def _own_coriolis_check(formed: Formed, points: ExactPoints, n: int, reduced: Ca
                 for be in range(n):
                     if own[be] != G[s, al, be, g]:
                         return Check(formed.method, "own C = Γ q̇ (10.6)", False,
-                                     f"C[{g},{al}] at q̇ = e_{be} is {float(own[be]):.17g}, Γ[{al},{be},{g}] of the "
+                                     f"{label('C', (g, al))} at q̇ = {label('e', (be,))} is {float(own[be]):.17g}, "
+                                     f"{label('Γ', (al, be), (g,))} of the "
                                      f"reduction {float(G[s, al, be, g]):.17g} at {points.describe(s)}")
                 expected = sum((G[s, al, be, g] * r[be] for be in range(n)), zero)
                 if own[n] != expected:
                     return Check(formed.method, "own C = Γ q̇ (10.6)", False,
-                                 f"C[{g},{al}] at a random q̇ is {float(own[n]):.17g}, Σ Γ q̇ of the reduction "
+                                 f"{label('C', (g, al))} at a random q̇ is {float(own[n]):.17g}, Σ Γ q̇ of the reduction "
                                  f"{float(expected):.17g} at {points.describe(s)}: not linear in q̇")
     return Check(formed.method, "own C = Γ q̇ (10.6)", True)
 
@@ -519,7 +523,7 @@ def _inexact_check(formed: Formed, points: ExactPoints, n: int) -> Check:
             _evaluate_exact(formed.backend.graph([residual]), points, at_rest, n)
         except dag.NotExact as error:
             return Check(formed.method, EXACTLY_EVALUABLE, False,
-                         f"E[{g}] at {points.describe(0)}: {error}; the exact reduction needs a polynomial "
+                         f"{label('E', (g,))} at {points.describe(0)}: {error}; the exact reduction needs a polynomial "
                          "in q̇, q̈, τ with the revolute coordinates inside sin and cos only")
     return Check(formed.method, EXACTLY_EVALUABLE, False, "the residuals cannot be evaluated exactly")
 
@@ -576,7 +580,8 @@ def identities(name: str, formed: Formed, canonical: Canonical, points: ExactPoi
     asym = [(s, al, g) for s in range(S) for al in range(n) for g in range(al + 1, n) if a[s, al, g] != a[s, g, al]]
     if asym:
         s, al, g = asym[0]
-        checks.append(Check(name, "a symmetric", False, f"a[{al},{g}] = {float(a[s, al, g]):.17g} but a[{g},{al}] = "
+        checks.append(Check(name, "a symmetric", False, f"{label('a', (al, g))} = {float(a[s, al, g]):.17g} but "
+                                                        f"{label('a', (g, al))} = "
                                                         f"{float(a[s, g, al]):.17g} at {points.describe(s)}"))
     else:
         checks.append(Check(name, "a symmetric", True))
@@ -599,7 +604,8 @@ def identities(name: str, formed: Formed, canonical: Canonical, points: ExactPoi
                 for g in range(n):
                     christoffel = (da[s, al, g, be] + da[s, be, g, al] - da[s, al, be, g]) / 2
                     if christoffel != G[s, al, be, g] and bad is None:
-                        bad = (f"Γ[{al},{be},{g}] = {float(G[s, al, be, g]):.17g} but the Christoffel symbol of a is "
+                        bad = (f"{label('Γ', (al, be), (g,))} = {float(G[s, al, be, g]):.17g} but the "
+                               "Christoffel symbol of a is "
                                f"{float(christoffel):.17g} at {points.describe(s)}")
     checks.append(Check(name, "Γ = Christoffel symbols of a (8.20)", bad is None, bad or ""))
 
@@ -614,7 +620,8 @@ def identities(name: str, formed: Formed, canonical: Canonical, points: ExactPoi
         for g in range(n):
             for al in range(g, n):
                 if N[g][al] + N[al][g] != 0 and bad is None:
-                    bad = (f"(Ṁ − 2C)[{g},{al}] + (Ṁ − 2C)[{al},{g}] = {float(N[g][al] + N[al][g]):.6g} "
+                    bad = (f"{label('(Ṁ − 2C)', (g, al))} + {label('(Ṁ − 2C)', (al, g))} = "
+                           f"{float(N[g][al] + N[al][g]):.6g} "
                            f"at {points.describe(s)}")
     checks.append(Check(name, "Ṁ − 2C skew-symmetric", bad is None, bad or ""))
     return checks

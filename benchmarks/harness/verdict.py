@@ -5,10 +5,20 @@ from __future__ import annotations
 
 import numpy as np
 
+from eombench import notation
 from eombench.benchmarks.harness.compare import relative_difference
 from eombench.benchmarks.harness.reduction import Canonical
 
 REFERENCE = ("newton_euler", "sympy")
+
+
+def entry_label(name: str, indices) -> str:
+    """The entry of ``a``, ``gamma``, ``Q``, ``M``, ``h`` or ``g`` at the 0-based ``indices`` of its array, in the
+    handout's notation from 1 (``a_12``, ``Γ_12,1``, ``M_21``: row γ, column α of ``M``)."""
+    indices = tuple(int(k) for k in indices)
+    if name == "gamma":
+        return notation.label("Γ", indices[:2], indices[2:])
+    return notation.label(name, indices)
 
 
 DEFAULT_TOL = 1e-8
@@ -26,9 +36,7 @@ def compare_values(values: dict, reference: dict) -> tuple[float, str]:
         if d > worst:
             worst = d
             k = np.unravel_index(int(np.argmax(np.abs(x - y))), x.shape)
-            label = {"a": "a", "gamma": "Γ", "Q": "Q"}[name]
-            where = (f"{label}[{','.join(map(str, k[1:]))}] at state {k[0]}: {x[k]:.17g}, "
-                     f"reference {y[k]:.17g}")
+            where = f"{entry_label(name, k[1:])} at state {k[0]}: {x[k]:.17g}, reference {y[k]:.17g}"
     return worst, where
 
 
@@ -95,8 +103,7 @@ def compare_mhg(values: dict, reference: dict) -> tuple[float, str]:
         d = relative_difference(x, y)
         if d > worst:
             k = np.unravel_index(int(np.argmax(np.abs(x - y))), x.shape)
-            worst, where = d, (f"{name}[{','.join(map(str, k[1:]))}] at state {k[0]}: {x[k]:.17g}, "
-                               f"reference {y[k]:.17g}")
+            worst, where = d, f"{entry_label(name, k[1:])} at state {k[0]}: {x[k]:.17g}, reference {y[k]:.17g}"
     return worst, where
 
 
@@ -179,7 +186,7 @@ def compare_tau(tau, reference, label: str = "τ") -> tuple[float, str]:
         return float("inf"), f"{label} has shape {x.shape}, the reference {y.shape}"
     d = relative_difference(x, y)
     s, g = np.unravel_index(int(np.argmax(np.abs(x - y))), x.shape)
-    return d, f"{label}[{g}] at state {s}: {x[s, g]:.17g}, reference {y[s, g]:.17g}"
+    return d, f"{notation.label(label, (g,))} at state {s}: {x[s, g]:.17g}, reference {y[s, g]:.17g}"
 
 
 __all__ = ["DEFAULT_TOL", "REFERENCE", "compare_mhg", "compare_tau", "compare_values", "engine_terms", "fingerprint",

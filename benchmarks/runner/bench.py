@@ -230,7 +230,9 @@ class Runner:
             if rest:
                 pending.append(rest)
                 history.append([p for p in (formation_point(done.get(c.key)) for c in g) if p is not None])
-        self.progress("start", {"total": total, "already": already + len(written), "run_id": self.plan.run_id,
+        # "already": cells the store held before this run; "refused": rows this run has just written without a
+        # process (a peer with no route to the target, the rest of a group stopped in the store) — not a resume
+        self.progress("start", {"total": total, "already": already, "refused": len(written), "run_id": self.plan.run_id,
                                 "stale": len(stale & {c.key for c in self.plan.cells}),
                                 "repaired": self.store.repaired})
         needed = list(dict.fromkeys((c.robot, c.target) for g in pending for c in g))

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import sympy as sp
 
+from eombench.notation import label
 from eombench.reports import explain
 from eombench.reports.demo.model import Demo, matrices
 
@@ -26,6 +27,19 @@ def count(demo: Demo) -> str:
 # ---------------------------------------------------------------------------
 
 
+def _entry_lines(form: dict, rows: list[str] | None = None) -> list[str]:
+    """``a``, ``Q`` (and ``J`` of (10.40), each row with its label) entry by entry in the handout's notation, from 1:
+    one line per row ``a_11 = …, a_12 = …``."""
+    a, Q = form["a"], form["Q"]
+    lines = ["    " + ",  ".join(f"{label('a', (i, j))} = {a[i, j]}" for j in range(a.cols)) for i in range(a.rows)]
+    lines.append("    " + ",  ".join(f"{label('Q', (g,))} = {Q[g]}" for g in range(len(Q))))
+    if rows is not None:
+        J = form["J"]
+        lines += ["    " + ",  ".join(f"{label('J', (nu, g))} = {J[nu, g]}" for g in range(J.cols)) + f"   ({name})"
+                  for nu, name in enumerate(rows)]
+    return lines
+
+
 def _open_summary_text(demo: Demo) -> str:
     v = demo.verify
     lines = [f"eombench demo: {demo.robot} ({demo.dof} DoF) — {count(demo)} methods, one form (10.9)", ""]
@@ -34,10 +48,7 @@ def _open_summary_text(demo: Demo) -> str:
         lines.append(f"  {m:13s} {len(shown)} steps: " + "; ".join(shown))
     lines.append("")
     lines.append("  the form (10.9):  Σ a_αγ q̈^α + ΣΣ Γ_αβ,γ q̇^α q̇^β = Q_γ + τ_γ")
-    a = matrices(demo.canonical)["a"]
-    for i in range(a.rows):
-        lines.append(f"    a[{i + 1},:] = " + ", ".join(str(a[i, j]) for j in range(a.cols)))
-    lines.append(f"    Q = {list(matrices(demo.canonical)['Q'])}")
+    lines += _entry_lines(matrices(demo.canonical))
     lines.append("")
     lines.append("  symbolically identical canonical forms: " + ", ".join(
         f"{k} {'yes' if ok else 'NO'}" for k, ok in demo.symbolic_equal.items()))
@@ -274,13 +285,7 @@ def _constrained_summary_text(demo: Demo) -> str:
         lines.append(f"  {m:13s} {len(shown)} steps: " + "; ".join(shown))
     lines.append("")
     lines.append(f"  the form (10.40):  {FORM_1040}")
-    a = form["a"]
-    for i in range(a.rows):
-        lines.append(f"    a[{i + 1},:] = " + ", ".join(str(a[i, j]) for j in range(a.cols)))
-    lines.append(f"    Q = {list(form['Q'])}")
-    J = form["J"]
-    for nu, row in enumerate(mult["rows"]):
-        lines.append(f"    J[{nu + 1},:] = " + ", ".join(str(J[nu, j]) for j in range(J.cols)) + f"   ({row['label']})")
+    lines += _entry_lines(form, [row["label"] for row in mult["rows"]])
     lines.append("")
     lines.append("  symbolically identical canonical forms (a, Γ, Q and J): " + ", ".join(
         f"{k} {'yes' if ok else 'NO'}" for k, ok in demo.symbolic_equal.items()))
