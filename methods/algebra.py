@@ -126,6 +126,17 @@ class Backend(abc.ABC):
         """A context manager in force while a method forms (engine settings)."""
         return contextlib.nullcontext()
 
+    # -- for a user of the formed result (``eombench.form``) ---------------------
+    def matrix(self, rows: Sequence[Sequence[Scalar]]):
+        """``rows`` as the engine's own matrix (sympy ``Matrix``, SymEngine ``DenseMatrix``, CasADi ``SX``)."""
+        raise BackendLimitation(f"the {self.name} backend has no matrix type here")
+
+    def numeric_function(self, inputs: Sequence[Sequence[Scalar]], outputs: Sequence[Scalar]) -> Callable:
+        """``outputs`` compiled once into a numeric function of the arrays ``inputs`` (each a list of symbols), by the
+        engine's own fast route; the function takes one float array per input and returns the outputs as a flat
+        float64 array."""
+        raise BackendLimitation(f"the {self.name} backend has no numeric route here")
+
 
 # ---------------------------------------------------------------------------
 # 3-D vectors and matrices over backend scalars

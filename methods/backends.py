@@ -7,6 +7,7 @@ only the engine-specific glue: a method file never changes for a new backend.
 from __future__ import annotations
 
 import casadi
+import numpy as np
 import symengine
 import sympy as sp
 from sympy.core.parameters import distribute
@@ -81,6 +82,19 @@ class SympyBackend(Backend):
 
     def simplify(self, expr):
         return sp.trigsimp(sp.expand(sp.simplify(expr)))
+
+    def matrix(self, rows):
+        return sp.Matrix(rows)
+
+    def numeric_function(self, inputs, outputs):
+        """Through SymEngine: the expressions become one graph (each distinct subexpression once,
+        :mod:`eombench.graph.dag`), rebuilt as SymEngine expressions and compiled by its ``Lambdify`` with CSE — not
+        sympy's ``lambdify``, whose ``cse`` walks the expressions as trees (:mod:`sympy.cse` took minutes on the
+        iiwa's residuals, see the README's code generation)."""
+        graph = self.graph(list(outputs))
+        names = {str(s): symengine.Symbol(str(s)) for row in inputs for s in row}
+        rebuilt = graph.evaluate(names, (symengine.sin, symengine.cos))
+        return _lambdified([[names[str(s)] for s in row] for row in inputs], rebuilt)
 
 
 def _rebuild(e, args):
@@ -163,6 +177,26 @@ class SymEngineBackend(Backend):
 
     def graph(self, exprs):
         return self._reader.from_symengine([self._se.sympify(e) for e in exprs])
+
+    def matrix(self, rows):
+        return self._se.DenseMatrix([[self._se.sympify(e) for e in row] for row in rows])
+
+    def numeric_function(self, inputs, outputs):
+        """SymEngine's ``Lambdify`` with its CSE."""
+        return _lambdified(inputs, [self._se.sympify(e) for e in outputs])
+
+
+def _lambdified(inputs, outputs):
+    """``symengine.Lambdify`` of ``outputs`` in the symbols ``inputs`` (one list per input array), with CSE: a function
+    of the input arrays that returns the outputs flat."""
+    flat = [s for row in inputs for s in row]
+    compiled = symengine.Lambdify(flat, [symengine.sympify(e) for e in outputs], cse=True, real=True)
+
+    def function(*arrays):
+        return np.asarray(compiled(np.concatenate([np.asarray(a, dtype=float).ravel() for a in arrays])),
+                          dtype=float).ravel()
+
+    return function
 
 
 class CasadiBackend(Backend):
@@ -271,6 +305,21 @@ class CasadiBackend(Backend):
 
     def graph(self, exprs):
         return self._reader.from_casadi([self._ca.SX(e) for e in exprs])
+
+    def matrix(self, rows):
+        ca = self._ca
+        return ca.vertcat(*[ca.horzcat(*[ca.SX(e) for e in row]) for row in rows]) if rows else ca.SX(0, 0)
+
+    def numeric_function(self, inputs, outputs):
+        """A CasADi ``Function`` of the expressions (its virtual machine evaluates the shared graph once)."""
+        ca = self._ca
+        compiled = ca.Function("eombench_numeric", [ca.vertcat(*row) if row else ca.SX(0, 1) for row in inputs],
+                               [ca.vertcat(*[ca.SX(e) for e in outputs])])
+
+        def function(*arrays):
+            return np.asarray(compiled(*[np.asarray(a, dtype=float).ravel() for a in arrays]), dtype=float).ravel()
+
+        return function
 
 
 BACKENDS: dict[str, type[Backend]] = {"sympy": SympyBackend, "symengine": SymEngineBackend, "casadi": CasadiBackend}

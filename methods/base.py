@@ -36,7 +36,7 @@ from functools import cached_property
 from typing import Any
 
 from eombench.methods.algebra import Backend
-from eombench.methods.backends import get_backend
+from eombench.methods.backends import BACKENDS, get_backend
 from eombench.methods.kinematics import Coordinates
 from eombench.methods.steps import Step
 from eombench.robots.model import Robot
@@ -134,6 +134,9 @@ class FormationMethod(abc.ABC):
     name: str = ""
     title: str = ""
     equations: tuple[str, ...] = ()
+    backends: tuple[str, ...] = tuple(BACKENDS)
+    """The backends it forms on: every one (a method is written against :mod:`~eombench.methods.algebra`); a peer
+    names its tool's own."""
     handout_order: float | None = None
     """Where the teaching page (``eombench demo``) puts the method by default, in the handout's order (the
     general laws 1, d'Alembert 2, Lagrange 3, Newton–Euler 4); ``None``: shown only when asked for
@@ -166,7 +169,8 @@ class FormationMethod(abc.ABC):
         return []
 
     def describe(self) -> dict:
-        return {"name": self.name, "title": self.title, "equations": list(self.equations)}
+        return {"name": self.name, "title": self.title, "equations": list(self.equations),
+                "backends": list(self.backends)}
 
     def __repr__(self) -> str:
         return f"<method {self.name}: {self.title}>"

@@ -41,7 +41,8 @@ class MethodEntry:
         return self.method is not None
 
     def describe(self) -> dict:
-        base = self.method.describe() if self.method else {"name": self.name, "title": "", "equations": []}
+        base = self.method.describe() if self.method else {"name": self.name, "title": "", "equations": [],
+                                                            "backends": []}
         return {**base, "origin": self.origin, "available": self.available, "error": self.error}
 
 

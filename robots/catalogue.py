@@ -287,6 +287,43 @@ def get_robot(spec: str) -> Robot:
     raise ModelError(_unknown_message(spec))
 
 
+def robot_file(spec: str) -> Path | None:
+    """The file a spec names (``arm.urdf``, ``arm.urdf+floating``), resolved; ``None`` for a catalogue name or a
+    family."""
+    spec = spec.strip()
+    if spec.endswith(FLOATING_SUFFIX) and spec not in _BY_NAME:
+        spec = spec[:-len(FLOATING_SUFFIX)].strip()
+    return Path(spec).expanduser().resolve() if _is_path(spec) else None
+
+
+def short_names(specs) -> dict[str, str]:
+    """How the verbs show each robot of ``specs``: a file by its name (``arm.urdf``, ``arm.urdf+floating``), with as
+    many of its folders before it as tell two files of one name apart (``left/arm.urdf``, ``right/arm.urdf``);
+    anything else as given.  The path itself is said once, in a run's header (:func:`robot_file`)."""
+    specs = list(dict.fromkeys(specs))
+    files = {s: robot_file(s) for s in specs if robot_file(s) is not None}
+    depth = dict.fromkeys(files, 1)
+
+    def shown(s: str) -> str:
+        floating = s.strip().endswith(FLOATING_SUFFIX) and s.strip() not in _BY_NAME
+        return "/".join(files[s].parts[-depth[s]:]) + (FLOATING_SUFFIX if floating else "")
+
+    while True:
+        seen: dict[str, list[str]] = {}
+        for s in files:
+            seen.setdefault(shown(s), []).append(s)
+        clashes = [s for group in seen.values() if len(group) > 1 for s in group if depth[s] < len(files[s].parts)]
+        if not clashes:
+            return {s: shown(s) if s in files else s for s in specs}
+        for s in clashes:
+            depth[s] += 1
+
+
+def short_name(spec: str) -> str:
+    """:func:`short_names` of one robot."""
+    return short_names([spec])[spec]
+
+
 def _is_path(spec: str) -> bool:
     return spec not in _BY_NAME and (spec.lower().endswith(ROBOT_FILE_SUFFIXES) or os.path.sep in spec or "/" in spec)
 

@@ -114,17 +114,34 @@ def make_floating(robot: Robot, name: str = DEFAULT_NAME, *, world: str = "world
                    base=FloatingBase(name), dh=None)
 
 
+WORLD_LINK = "world"
+"""The name a URDF gives the world link its root is fixed to (``<link name="world"/>`` and a fixed joint)."""
+
+
+def root_left_unattached(robot: Robot) -> bool:
+    """Whether ``robot`` is a URDF file's robot whose root link the file attaches to nothing (no ``world`` link
+    above it): read on a fixed base by convention, as Pinocchio and PyBullet read it, though most legged robots'
+    files mean it to float.  An arm whose file welds it to ``world``, a DH table's or an MJCF file's robot (their
+    base is the world) and a robot that floats are not."""
+    return (not robot.floating and robot.source.lower().endswith(".urdf")
+            and robot.links[0].name.lower() != WORLD_LINK)
+
+
 def describe_base(robot: Robot) -> str:
-    """One line on the robot's base, for the verbs' reports: where it floats, its free joint and coordinates;
-    where it is fixed, which link is welded to the world and how to set it free (a file's floating robot read
-    with its root welded says nothing of it itself)."""
+    """One line on the robot's base for the verbs' reports, or ``""`` where there is nothing to say: where it
+    floats, its free joint and coordinates; where a URDF file leaves its root unattached
+    (:func:`root_left_unattached`), that its root link is welded to the world and how to set it free (a file's
+    floating robot read with its root welded says nothing of it itself).  A fixed base the file fixes itself
+    needs no line."""
     if robot.floating:
         parts = " ".join(part for part, _, _ in FREE_JOINT_PARTS)
         return (f"floating base: free joint '{robot.base.name}' moves '{robot.links[robot.base.trunk].name}', "
                 f"coordinates {parts} (Z-Y-X Euler angles, pitch drawn within ±{math.degrees(PITCH_LIMIT):.1f}°); "
                 "engines' own free joints compared through v = S(q) q̇")
-    return (f"fixed base: link '{robot.links[0].name}' is welded to the world (append '+floating' to the robot "
-            "to set it free)")
+    if root_left_unattached(robot):
+        return (f"fixed base: the file leaves its root link '{robot.links[0].name}' unattached, read here as welded "
+                "to the world (append '+floating' to the robot to set it free)")
+    return ""
 
 
 # ---------------------------------------------------------------------------

@@ -228,7 +228,7 @@ def test_the_graph_holds_every_module_of_the_five_folders(graph):
 
 
 def test_no_import_goes_the_wrong_way_through_the_layers(graph):
-    assert LAYERS[0] == "eombench.benchmarks.cli" and LAYERS[-1].startswith("eombench.errors")
+    assert LAYERS[0] == "eombench.benchmarks.cli | eombench.api" and LAYERS[-1].startswith("eombench.errors")
     assert wrong_way_imports(graph, LAYERS) == []
 
 

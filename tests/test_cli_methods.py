@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import json
 import re
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -48,7 +50,8 @@ def test_methods_json_lists_every_method_with_its_availability():
     peers = [r for r in rows if r["kind"] == "peer"]
     assert len(methods) + len(peers) == len(rows)
     for row in methods:
-        assert set(row) == {"name", "title", "equations", "origin", "available", "error", "kind"}
+        assert set(row) == {"name", "title", "equations", "backends", "origin", "available", "error", "kind"}
+        assert row["backends"] == (["sympy", "symengine", "casadi"] if row["available"] else [])
         assert isinstance(row["equations"], list) and isinstance(row["available"], bool)
         assert (row["error"] is None) == row["available"]
     for row in peers:
@@ -63,6 +66,20 @@ def test_methods_json_lists_every_method_with_its_availability():
     assert newton_euler["available"] and newton_euler["origin"] == "built-in"
     assert newton_euler["title"].startswith("Newton–Euler")
     assert "10.9" in newton_euler["equations"]
+
+
+def test_methods_imports_no_peer_tool_and_names_each_methods_backends():
+    """``eombench methods`` took 3 s because it imported every peer's tool (roboticstoolbox alone 1.3 s) to say
+    whether it is there; it looks the packages up instead, so none of them is imported."""
+    script = ("import sys\nfrom eombench.benchmarks.cli.app import main\ncode = main(['methods'])\n"
+              "print(sorted(m for m in ('roboticstoolbox', 'adam', 'pydrake', 'urdf2casadi', 'sympy.physics.mechanics')"
+              " if m in sys.modules), code)")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.splitlines()[-1] == "[] 0"
+    header = next(line for line in done.stdout.splitlines() if "┃ name" in line)
+    assert "backends" in header and re.search(r"│ newton_euler +│.*│ sympy, +│", done.stdout)
+    assert "installed" in done.stdout
 
 
 def test_methods_lists_a_broken_plugin_as_unavailable_and_does_not_crash(monkeypatch):
@@ -219,7 +236,7 @@ def test_verify_a_wrong_method_exits_1_and_names_the_entry_on_stderr(monkeypatch
     assert result.exit_code == 1
     assert "SOME CHECKS FAIL" in result.stdout
     sentences = result.stderr.splitlines()
-    assert any(re.match(r"methods 'newton_euler' and 'flipped_gravity' disagree: Q\[0\] at state [0-9]+ \(q = ", s)
+    assert any(re.match(r"methods 'newton_euler' and 'flipped_gravity' disagree: Q_1 at state [0-9]+ \(q = ", s)
                for s in sentences), result.stderr
     assert any(s.startswith("method 'flipped_gravity' disagrees with pinocchio beyond tol 1e-09") for s in sentences)
     assert "Traceback" not in result.stderr

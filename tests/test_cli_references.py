@@ -11,6 +11,7 @@ from __future__ import annotations
 import importlib.metadata
 import itertools
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -256,6 +257,20 @@ def test_robots_table_names_every_robot_and_family():
     assert "│   6 │" in puma
     chain = next(line for line in result.stdout.splitlines() if "chain:N" in line)
     assert "│   N │" in chain
+
+
+def test_robots_piped_at_80_columns_keeps_every_path_whole():
+    """In a pipe (80 columns) the source column would be ~24 wide and fold the paths inside their words; the sources
+    follow the table there, one robot a row, wrapped between words only."""
+    done = subprocess.run([sys.executable, "-m", "eombench.benchmarks.cli", "robots"], capture_output=True, text=True,
+                          timeout=120, env={**os.environ, "COLUMNS": "80"})
+    assert done.returncode == 0, done.stderr
+    assert max(len(line) for line in done.stdout.splitlines()) <= 80
+    catalogue = list_robots()
+    paths = [w for r in catalogue["robots"] + catalogue["families"] for w in r["source"].split() if "/" in w]
+    assert len(paths) >= 15
+    words = {w for line in done.stdout.splitlines() for w in line.split()}
+    assert [p for p in paths if p not in words] == []
 
 
 # ---------------------------------------------------------------------------

@@ -30,7 +30,7 @@ from eombench.benchmarks.runner.protocol import DEFAULT_CHECK_TIMEOUT
 from eombench.errors import InputError
 from eombench.methods.backends import BACKENDS
 from eombench.methods.registry import method_names
-from eombench.robots.catalogue import get_robot
+from eombench.robots.catalogue import get_robot, robot_file, short_names
 from eombench.robots.chains import MAX_CHAIN_DOF
 
 DEFAULT_OUT = "results"
@@ -212,9 +212,11 @@ class _Executor:
 
 
 class _Progress:
-    """Rich progress on stderr: cells done / total, the running cells, elapsed time."""
+    """Rich progress on stderr: cells done / total, the running cells, elapsed time; a robot file by its name
+    (``names``: :func:`~eombench.robots.catalogue.short_names`)."""
 
-    def __init__(self, quiet: bool):
+    def __init__(self, quiet: bool, names: dict[str, str] | None = None):
+        self.names = names or {}
         self.console = Console(stderr=True)
         self.quiet = quiet or not self.console.is_terminal
         self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -229,6 +231,10 @@ class _Progress:
 
     def __exit__(self, *exc):
         self.progress.__exit__(*exc)
+
+    def _label(self, cell) -> str:
+        return f"{self.names.get(cell.robot, cell.robot)} · {cell.method} · {cell.backend} · #{cell.repetition} · " \
+               f"{cell.target}"
 
     def _describe(self) -> str:
         return "running " + "; ".join(self.running) if self.running else "waiting"
@@ -246,7 +252,8 @@ class _Progress:
                            "differs) and run again")
         elif event == "reference":
             r = info["result"]
-            text = f"reference ({reference_name(info['target'])}) for {info['robot']}: {r.get('status')}"
+            text = (f"reference ({reference_name(info['target'])}) for {self.names.get(info['robot'], info['robot'])}: "
+                    f"{r.get('status')}")
             if r.get("status") == "ok":
                 differences = reference_differences(r)
                 text += "; largest relative difference from " + ", ".join(
@@ -256,10 +263,10 @@ class _Progress:
                 text += f" ({r.get('error')})"
             self._line(text)
         elif event == "started":
-            self.running.append(info["cell"].label())
+            self.running.append(self._label(info["cell"]))
             self.progress.update(self.task, description=self._describe())
         elif event == "finished":
-            label = info["cell"].label()
+            label = self._label(info["cell"])
             if label in self.running:
                 self.running.remove(label)
             row = info["row"]
@@ -278,6 +285,11 @@ class _Progress:
         self.console.print(escape(text), highlight=False)
 
     _line = line
+
+
+def robot_files_header(specs, names: dict[str, str]) -> list[str]:
+    """The header of a run: each robot file's path, once, under the name the rest of the run shows it by."""
+    return [f"robot {names[s]}: {robot_file(s)}" for s in dict.fromkeys(specs) if robot_file(s) is not None]
 
 
 def _check_and_run(make_plan, units, unit: str, methods: str | None, backends: str | None, repeat: int,
@@ -304,10 +316,11 @@ def _check_and_run(make_plan, units, unit: str, methods: str | None, backends: s
 
 
 def _run(plan, out: str, executor: _Executor, quiet: bool, notes: list[str] = ()):
+    names = short_names(plan.robots)
     with Store(out) as store:
-        with _Progress(quiet) as progress:
-            for note in notes:
-                progress.line(note)
+        with _Progress(quiet, names) as progress:
+            for line in robot_files_header(plan.robots, names) + list(notes):
+                progress.line(line)
             written = Runner(plan, store, executor.executor, executor.jobs, progress).run()
         frame = load(store.path)
 
@@ -362,7 +375,9 @@ _TARGET_COLUMNS = {"canonical": ("a, Γ, Q s", "ops a,Γ,Q", "ops a,Γ,Q CSE"),
 
 
 def print_bench_summary(table, console, store_path) -> None:
-    for (robot, target), g in table.groupby(["robot", "target"], sort=False):
+    names = short_names(table["robot"]) if len(table) else {}
+    for (spec, target), g in table.groupby(["robot", "target"], sort=False):
+        robot = names.get(spec, spec)                 # a robot file by its name (the run's header gave its path)
         constrained = "mobility" in g and g.mobility.notna().any()
         what = TITLES.get(target, target) + (
             f" with the multipliers of (10.40), mobility {int(g.mobility.dropna().iloc[0])}" if constrained else "")
@@ -402,7 +417,7 @@ def print_bench_summary(table, console, store_path) -> None:
             console.print(f"{robot} · {target}: eombench's fastest {TERMS[target]}: {best.method} on {best.backend}, "
                           f"{best.seconds:.3g} s; slowest {slowest.method} on {slowest.backend}, "
                           f"{slowest.seconds:.3g} s")
-        for _, c in peer_comparison(table[(table.robot == robot) & (table.target == target)]).iterrows():
+        for _, c in peer_comparison(table[(table.robot == spec) & (table.target == target)]).iterrows():
             if c.status in REFUSED:
                 continue
             if c.status != "ok" or not math.isfinite(c.ratio):

@@ -25,6 +25,7 @@ from eombench.benchmarks.cli.bench import (
     _names,
     _positive,
     _robots,
+    robot_files_header,
 )
 from eombench.benchmarks.cli.common import (
     JsonOption,
@@ -48,7 +49,7 @@ from eombench.benchmarks.runner.protocol import DEFAULT_EVALUATION_CHECK_TIMEOUT
 from eombench.errors import InputError
 from eombench.methods.backends import BACKENDS
 from eombench.methods.registry import get_method, method_names
-from eombench.robots.catalogue import get_robot
+from eombench.robots.catalogue import get_robot, short_name, short_names
 
 
 def _one(names: list[str], option: str) -> str:
@@ -118,7 +119,9 @@ def codegen_command(
         print_json(report)
     else:
         console = stdout_console()
-        console.print(f"{escape(model.name)} · {method} · {backend}: formed in {formed.seconds:.3g} s, "
+        for line in robot_files_header([robot], short_names([robot])):
+            console.print(escape(line))
+        console.print(f"{escape(short_name(robot))} · {method} · {backend}: formed in {formed.seconds:.3g} s, "
                       f"functions read off in {generated.terms.seconds:.3g} s, written by {escape(generated.printer)} "
                       f"in {generated.seconds:.3g} s")
         for p in paths:
@@ -164,12 +167,21 @@ def _check(generated, folder: Path, robot) -> dict:
 
 
 class _Lines:
-    """One line per event on stderr (no live display: a timing run should not draw)."""
+    """One line per event on stderr (no live display: a timing run should not draw): from its first second, which
+    cell runs (its number and how many are left), what phase and step it is in, and what each gave; a robot file by
+    its name (``names``)."""
 
-    def __init__(self, quiet: bool):
+    PHASES = {"formation": "formation (the method's (10.9) and the four functions)",
+              "check": "check phase: the code, its compiles, the check against Pinocchio and the timing"}
+
+    def __init__(self, quiet: bool, names: dict[str, str] | None = None):
         self.console = Console(stderr=True)
         self.quiet = quiet
+        self.names = names or {}
         self.start = time.perf_counter()
+
+    def _cell(self, cell) -> str:
+        return f"{self.names.get(cell.robot, cell.robot)} · {cell.method} · {cell.backend}"
 
     def __call__(self, event: str, info: dict) -> None:
         for text in info.get("repaired", ()) if event == "start" else ():
@@ -177,13 +189,29 @@ class _Lines:
         if self.quiet:
             return
         clock = f"[{time.perf_counter() - self.start:7.1f} s]"
-        if event == "start" and info["already"]:
-            self._line(f"resuming: {info['already']} of {info['total']} cells are in the store already")
+        if event == "start":
+            todo = info["total"] - info["already"]
+            self._line(f"{clock} {todo} cell{'s' if todo != 1 else ''} to run"
+                       + (f"; resuming: {info['already']} of {info['total']} cells are in the store already"
+                          if info["already"] else ""))
+        elif event == "pinocchio-start":
+            self._line(f"{clock} Pinocchio on {self.names.get(info['robot'], info['robot'])}: starting its process "
+                       "(the cells' ratios are to its times)")
+        elif event == "pinocchio-step" and "step" in info["event"]:
+            self._line(f"{clock} Pinocchio on {self.names.get(info['robot'], info['robot'])}: {info['event']['step']}")
+        elif event == "started":
+            self._line(f"{clock} cell {info['number']} of {info['of']} ({info['left']} left after it): "
+                       f"{self._cell(info['cell'])}: starting its process")
+        elif event == "step":
+            what = info["event"].get("step") or self.PHASES.get(info["event"].get("phase"))
+            if what:
+                self._line(f"{clock} cell {info['number']} of {info['of']}: {self._cell(info['cell'])}: {what}")
         elif event == "pinocchio":
             parts = [f"{r['function']} {r['backend']} {r['batch_us']:.3g} µs"
                      for r in info["rows"] if r.get("batch_us")]
             errors = [f"{r['backend']}: {r.get('error')}" for r in info["rows"] if r.get("status") != "ok"]
-            self._line(f"{clock} Pinocchio on {info['robot']}: " + "; ".join(parts + errors))
+            self._line(f"{clock} Pinocchio on {self.names.get(info['robot'], info['robot'])}: "
+                       + "; ".join(parts + errors))
         elif event == "finished":
             rows = info["rows"]
             if rows and rows[0].get("status") == "ok":
@@ -197,10 +225,13 @@ class _Lines:
                                  for f, r in best.items())
             else:
                 text = f"{rows[0]['status']}: {rows[0].get('error')}"
-            self._line(f"{clock} {info['cell'].label()}: {text}")
+            self._line(f"{clock} {self._cell(info['cell'])}: {text}")
 
-    def _line(self, text: str) -> None:
+    def line(self, text: str) -> None:
+        """One line on stderr."""
         self.console.print(escape(text), highlight=False)
+
+    _line = line
 
 
 def _fmt(x, spec=".3g") -> str:
@@ -214,8 +245,10 @@ FAILURES = ("error", "failed")
 def print_evaluation(frame, console, path) -> None:
     table = best_table(frame)
     pin = frame[(frame["method"] == PINOCCHIO) & (frame["status"] == "ok")] if not frame.empty else frame
+    names = short_names(frame["robot"]) if not frame.empty else {}
     for robot in dict.fromkeys(frame["robot"]) if not frame.empty else []:
-        t = Table(title=f"{robot}: µs per state, batch of states in a C loop (best of -O2 and -O3 -march=native); "
+        t = Table(title=f"{escape(names.get(robot, robot))}: µs per state, batch of states in a C loop (best of -O2 "
+                        "and -O3 -march=native); "
                         "× = ratio to Pinocchio C++ (below 1: faster)")
         t.add_column("method")
         t.add_column("backend")
@@ -309,8 +342,12 @@ def evaluate_command(
     make_folder(folder)                                 # the last check
     plan = EvalPlan(robot_list, method_list, backend_list, timeout, check_timeout, memory, states, budget, force,
                     max_ops=max_ops)
+    names = short_names(robot_list)
+    lines = _Lines(quiet or json_output, names)
+    for line in robot_files_header(robot_list, names):
+        lines.line(line)
     with open_store(folder) as store:
-        written = EvalRunner(plan, store, jobs, _Lines(quiet or json_output)).run()
+        written = EvalRunner(plan, store, jobs, lines).run()
         frame = load_frame(store.folder)
     if not frame.empty:
         frame = frame[frame["robot"].isin(robot_list) & (frame["method"].isin(method_list + ["pinocchio"]))]

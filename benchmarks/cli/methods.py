@@ -36,11 +36,12 @@ from eombench.methods.registry import UnknownMethodError, get_method, method_ent
 
 
 def peer_entries() -> list[dict]:
-    """The peers as `eombench methods` lists them: name, title, backends, terms, available or why not."""
+    """The peers as `eombench methods` lists them: name, title, backends, terms, installed or why not (found without
+    importing the tools: :meth:`~eombench.benchmarks.peers.base.Peer.not_installed`)."""
 
     rows = []
     for name, cls in PEERS.items():
-        reason = cls.unavailable()
+        reason = cls.not_installed()
         rows.append({"name": name, "title": cls.title, "kind": "peer", "backends": list(cls.backends),
                      "targets": [t for t in TARGETS if t in cls.routes],
                      "terms": "; ".join(f"{t}: {TERMS[t]}" for t in TARGETS if t in cls.routes),
@@ -50,28 +51,33 @@ def peer_entries() -> list[dict]:
 
 
 def methods_command(json_output: JsonOption = False) -> None:
-    """List the derivation methods and the peers: name, title, the handout's equations or the peer's terms,
-    available or not (and why)."""
+    """List the derivation methods and the peers: name, title, the backends each runs on, the handout's equations
+    or the peer's terms, available or not (and why).
+
+    A peer is "installed" when its tool's package is found; the tool itself is imported only when a cell runs it
+    (a tool that then fails to import is a row 'unavailable' with the reason).
+    """
     rows = [{**e.describe(), "kind": "method"} for e in method_entries()]
     peers = peer_entries()
     if json_output:
         print_json(rows + peers)
         return
     table = Table(title="Derivation methods (each forms (10.9) its own way)")
-    for column in ("name", "title", "equations", "available"):
+    for column in ("name", "title", "equations", "backends", "available"):
         table.add_column(column)
     for r in rows:
-        table.add_row(r["name"], r["title"], ", ".join(r["equations"]),
+        table.add_row(r["name"], r["title"], ", ".join(r["equations"]), ", ".join(r["backends"]),
                       "yes" if r["available"] else f"no: {r['error']}")
     stdout_console().print(table)
     table = Table(title="Peers (the tools in use today, each by its experts' route; their results go through the "
-                        "same check)", caption="*: a common route that is a trap, run only when named in --methods")
-    for column in ("name", "title", "backend", "targets: the tool's calls", "available"):
+                        "same check)", caption="*: a common route that is a trap, run only when named in --methods; "
+                                               "installed: the tool's package is found (imported when a cell runs it)")
+    for column in ("name", "title", "backend", "targets: the tool's calls", "installed"):
         table.add_column(column)
     for r in peers:
         table.add_row(r["name"] + ("" if r["default"] else " *"), r["title"], ", ".join(r["backends"]),
                       "\n".join(f"{t}: {call}" for t, call in r["routes"].items()),
-                      "yes" if r["available"] else f"[yellow]unavailable[/yellow]: {r['error']}")
+                      "yes" if r["available"] else f"[yellow]no[/yellow]: {r['error']}")
     stdout_console().print(table)
 
 
@@ -184,7 +190,8 @@ def _print_verify(report: dict) -> None:
         t.add_row(m["name"], m["status"], f"{m['formation_s']:.2f}" if m["status"] == "ok" else "-",
                   f"{passed}/{len(mine)} pass")
     console.print(t)
-    console.print(escape(report["base"]))
+    if report["base"]:
+        console.print(escape(report["base"]))
     if report["pairs"]:
         t = Table(title=f"Agreement between methods (exact, {report['exact_states']} rational states)")
         for column in ("a", "b", "a, Γ, Q"):

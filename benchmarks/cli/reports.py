@@ -7,9 +7,7 @@ from typing import Annotated
 import typer
 
 from eombench.benchmarks.cli.common import make_folder, method_list, stdout_console, writable_folder
-from eombench.benchmarks.results.load import load_results
-from eombench.benchmarks.results.schema import EVALUATION_KEY as KEY
-from eombench.benchmarks.results.store import read_records
+from eombench.benchmarks.results.load import results_to_report
 from eombench.errors import InputError
 from eombench.methods.registry import UnknownMethodError, get_method
 from eombench.reports import demo, explain
@@ -44,11 +42,7 @@ def report_command(
     chosen = _formats(formats)
     folder = writable_folder(out)
     stores = list(dict.fromkeys(stores or ["results"]))
-    frame = load_results(stores)
-    evaluated = [_evaluation_rows(path) for path in frame.attrs.get("evaluation", [])]
-    if frame.empty and not any(evaluated):
-        raise InputError(f"{', '.join(stores)}: no results to report (the evaluation store is empty); run "
-                               "'eombench evaluate' (or 'bench', 'scale') into it first")
+    frame = results_to_report(stores)
     for problem in frame.attrs.get("problems", []):
         typer.echo(f"eombench: warning: {problem}", err=True)
     make_folder(folder)
@@ -56,21 +50,6 @@ def report_command(
     console = stdout_console()
     for kind, path in written.items():
         console.print(f"{kind}: {path}")
-
-
-def _evaluation_rows(path: str) -> bool:
-    """Whether the ``evaluation.jsonl`` at ``path`` has a row; one with lines but none of them a row of
-    ``eombench evaluate`` is refused (one line) before the report is built."""
-
-    rows, skipped = read_records(path)              # one sentence per line that is not a JSON row
-    if any(all(k in row for k in KEY) for row in rows):
-        return True
-    lines = len(rows) + len(skipped)
-    if lines:
-        raise InputError(f"{path}: none of its {lines} lines is a row of 'eombench evaluate' (with "
-                               f"{', '.join(KEY)}); give the folder of an evaluate run, or run 'eombench evaluate' "
-                               "into it again")
-    return False
 
 
 def _teaching_robot(spec: str):

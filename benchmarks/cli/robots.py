@@ -40,6 +40,10 @@ def robots_command(json_output: JsonOption = False) -> None:
     if json_output:
         print_json(catalogue)
         return
+    console = stdout_console()
+    # a source (a citation and a file path) beside four columns needs a wide console; in a narrow one (a pipe is 80
+    # columns) its column would be ~24 wide and fold the paths inside their words, so the sources follow the table
+    sources_in_table = console.width >= SOURCES_IN_TABLE_WIDTH
     table = Table(title="Robot catalogue", title_justify="left", caption_justify="left",
                   caption="* parametric: symbolic masses and lengths, with default values for the engines\n"
                           "DoF: coordinates of the tree; mobility: fewer where constraints tie them (closed chains, "
@@ -51,20 +55,36 @@ def robots_command(json_output: JsonOption = False) -> None:
     table.add_column("DoF", justify="right", no_wrap=True)
     table.add_column("mobility", justify="right", no_wrap=True)
     table.add_column("joints", no_wrap=True)
-    table.add_column("source", overflow="fold")
+    if sources_in_table:
+        table.add_column("source", overflow="fold")
+    sources = []
     for robot in catalogue["robots"]:
         name = robot["name"] + (" *" if robot.get("parametric") else "")
         cells = (name, robot.get("dof", "-"), robot.get("mobility", robot.get("dof", "-")),
-                 _joints(robot.get("joint_types", ""), robot.get("base") == "floating"),
-                 robot.get("source", ""))
-        table.add_row(*(escape(str(cell)) for cell in cells))
+                 _joints(robot.get("joint_types", ""), robot.get("base") == "floating"))
+        sources.append((robot["name"], robot.get("source", "")))
+        table.add_row(*(escape(str(cell)) for cell in cells + ((sources[-1][1],) if sources_in_table else ())))
     families = catalogue.get("families", [])
     if families:
         table.add_section()
         for family in families:
-            cells = (family["name"], "N", "N", family.get("joint_types", ""), family.get("source", ""))
-            table.add_row(*(escape(str(cell)) for cell in cells), style="italic")
-    stdout_console().print(table)
+            cells = (family["name"], "N", "N", family.get("joint_types", ""))
+            sources.append((family["name"], family.get("source", "")))
+            table.add_row(*(escape(str(cell)) for cell in cells + ((sources[-1][1],) if sources_in_table else ())),
+                          style="italic")
+    console.print(table)
+    if not sources_in_table:
+        grid = Table.grid(padding=(0, 2))
+        grid.add_column(style="bold", no_wrap=True)
+        grid.add_column(overflow="fold")              # wrapped at spaces; a word folds only if longer than a line
+        for name, source in sources:
+            grid.add_row(escape(name), escape(source))
+        console.print("sources:")
+        console.print(grid)
+
+
+SOURCES_IN_TABLE_WIDTH = 120
+"""The console width from which ``eombench robots`` shows each robot's source in its table (below it, after it)."""
 
 
 RobotArgument = Annotated[str, typer.Argument(
@@ -174,7 +194,8 @@ def _print_references(report: dict, problems: list[str]) -> None:
         verdict = "[green]agree[/green]" if pair["ok"] else "[red]DISAGREE[/red]"
         table.add_row(f"{pair['a']} / {pair['b']}", *cells, verdict)
     console.print(table)
-    console.print(escape(report["base"]))
+    if report["base"]:
+        console.print(escape(report["base"]))
     console.print("versions: " + ", ".join(f"{engine['name']} {engine['version']}" for engine in report["engines"]))
     for name, why in report.get("skipped", {}).items():
         console.print(f"{name}: left out ({escape(why)})")

@@ -238,6 +238,14 @@ def _wait_for_lock(handle, timeout: float) -> None:
             time.sleep(0.5)
 
 
+def is_built() -> bool:
+    """Whether the timing program is built on this machine already (else :func:`build` compiles it, ~2 min)."""
+    try:
+        return os.path.exists(_binary_path(_command()))
+    except PinocchioBuildError:               # no compiler or no headers: building would fail, not take minutes
+        return True
+
+
 def build(*, timeout: float = 900.0, quiet: bool = True) -> tuple[str, float | None]:
     """Compile ``pinocchio_timing.cpp`` against the ``pin`` wheel, once per machine.
 

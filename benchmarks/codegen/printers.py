@@ -73,7 +73,12 @@ class Printer(abc.ABC):
     """The C and Python text of the four functions of :class:`~.terms.Terms`."""
 
     backend: str = ""
-    description: str = ""
+    routes: dict[str, str] = {}
+    """Language (``c``, ``python``) -> the route that writes it: the backend's CSE and printer."""
+
+    def route(self, lang: str) -> str:
+        """The route that writes ``lang`` (what ``codegen`` names: the C route for C, the NumPy route for Python)."""
+        return self.routes[lang]
 
     @abc.abstractmethod
     def c_functions(self, terms: Terms, prefix: str) -> Source:
@@ -162,7 +167,7 @@ class _CSEPrinter(Printer):
 
 class SympyPrinter(_CSEPrinter):
     backend = "sympy"
-    description = "sympy tree_cse + sympy C99CodePrinter / NumPyPrinter"
+    routes = {"c": "sympy tree_cse + sympy C99CodePrinter", "python": "sympy tree_cse + sympy NumPyPrinter"}
     python_preamble = "import numpy\n\n\n"
 
     def __init__(self):
@@ -181,7 +186,7 @@ class SympyPrinter(_CSEPrinter):
 
 class SymEnginePrinter(_CSEPrinter):
     backend = "symengine"
-    description = "symengine.cse + symengine.ccode / symengine str"
+    routes = {"c": "symengine.cse + symengine.ccode", "python": "symengine.cse + symengine's str (NumPy)"}
     python_preamble = "from numpy import cos, sin\n\n\n"
 
     def cse(self, exprs):
@@ -201,7 +206,7 @@ class SymEnginePrinter(_CSEPrinter):
 
 class CasadiPrinter(Printer):
     backend = "casadi"
-    description = "casadi.cse + casadi CodeGenerator / casadi's instruction list"
+    routes = {"c": "casadi.cse + casadi CodeGenerator", "python": "casadi.cse + casadi's instruction list (NumPy)"}
 
     def __init__(self):
         self._ca = casadi

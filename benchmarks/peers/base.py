@@ -30,6 +30,7 @@ the same tool, labelled so (``default = False``: run when named in ``--methods``
 from __future__ import annotations
 
 import importlib
+import importlib.util
 import time
 
 from eombench.benchmarks.results.schema import NO_PEER_FORMS, TERMS
@@ -86,6 +87,23 @@ class Peer(FormationMethod):
             except Exception as error:  # noqa: BLE001 - any import failure makes the peer unavailable
                 hint = f"; install {cls.install}" if cls.install else ""
                 return f"cannot import {module} ({type(error).__name__}: {error}){hint}"
+        return None
+
+    @classmethod
+    def not_installed(cls) -> str | None:
+        """Why the peer's tool is not installed here, or ``None``: each of its :attr:`modules`' top-level packages is
+        looked up (``importlib.util.find_spec``) and none imported — what ``eombench methods`` lists, in
+        milliseconds, where importing the tools takes seconds (roboticstoolbox 1.3 s, adam 0.4 s, Drake 0.2 s here).
+        A tool that is installed but fails to import is found by :meth:`unavailable`, when a cell runs it."""
+        for module in cls.modules:
+            top = module.split(".")[0]
+            try:
+                found = importlib.util.find_spec(top) is not None
+            except (ImportError, ValueError):          # a broken entry on sys.path: not found
+                found = False
+            if not found:
+                hint = f"; install {cls.install}" if cls.install else ""
+                return f"no package {top} is installed{hint}"
         return None
 
     @classmethod

@@ -32,7 +32,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from eombench.benchmarks.results.schema import CELL_COLUMNS, EVALUATION_FILENAME, TARGETS, TERMS  # noqa: F401 - TARGETS re-exported for the report
+from eombench.benchmarks.results.schema import (  # noqa: F401 - TARGETS re-exported for the report
+    CELL_COLUMNS,
+    EVALUATION_FILENAME,
+    EVALUATION_KEY,
+    TARGETS,
+    TERMS,
+)
 from eombench.benchmarks.results.store import FILENAME, KEY, SCHEMA_VERSION, read_records
 from eombench.errors import InputError
 from eombench.graph.dag import OPERATION_KINDS
@@ -125,6 +131,34 @@ def load_results(paths: Iterable[str | os.PathLike] | str | os.PathLike):
     frame.attrs["problems"] = problems
     frame.attrs["evaluation"] = evaluations
     return frame
+
+
+def results_to_report(paths: Iterable[str | os.PathLike] | str | os.PathLike):
+    """:func:`load_results` of the stores a report is made of, refused (:class:`~eombench.errors.InputError`) where
+    there is nothing to report: no row in any results store and none in an evaluation store, or an evaluation store
+    whose lines are none of them a row of ``eombench evaluate``.  What ``eombench report`` and
+    ``eombench.report`` read."""
+    paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
+    frame = load_results(paths)
+    evaluated = [_has_evaluation_rows(path) for path in frame.attrs.get("evaluation", [])]
+    if frame.empty and not any(evaluated):
+        raise InputError(f"{', '.join(map(str, paths))}: no results to report (the evaluation store is empty); run "
+                         "'eombench evaluate' (or 'bench', 'scale') into it first")
+    return frame
+
+
+def _has_evaluation_rows(path: str) -> bool:
+    """Whether the ``evaluation.jsonl`` at ``path`` has a row; one with lines but none of them a row of
+    ``eombench evaluate`` is refused (one line) before the report is built."""
+    rows, skipped = read_records(path)              # one sentence per line that is not a JSON row
+    if any(all(k in row for k in EVALUATION_KEY) for row in rows):
+        return True
+    lines = len(rows) + len(skipped)
+    if lines:
+        raise InputError(f"{path}: none of its {lines} lines is a row of 'eombench evaluate' (with "
+                         f"{', '.join(EVALUATION_KEY)}); give the folder of an evaluate run, or run 'eombench "
+                         "evaluate' into it again")
+    return False
 
 
 def _missing(value) -> bool:

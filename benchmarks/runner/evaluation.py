@@ -152,8 +152,10 @@ class EvalRunner:
     def _time_pinocchio(self, robot: str) -> list[dict]:
         """Pinocchio's rows of ``robot``, measured in this run (the cells' ratios are to these)."""
 
+        self.progress("pinocchio-start", {"robot": robot})
         result = execute(self._spec(kind="evaluate-pinocchio", robot=robot, method=PINOCCHIO, backend="c++"),
-                         max(self.plan.timeout, 1800.0), self.plan.memory_mb, self.plan.check_timeout)
+                         max(self.plan.timeout, 1800.0), self.plan.memory_mb, self.plan.check_timeout,
+                         on_event=lambda event: self.progress("pinocchio-step", {"robot": robot, "event": event}))
         rows = []
         backends = result.get("backends") or {b: {"status": result.get("status", "error"), "error": result.get("error")}
                                               for b in PINOCCHIO_BACKENDS}
@@ -206,7 +208,10 @@ class EvalRunner:
         return self._record(rows)
 
     def run(self) -> list[dict]:
-        """Pinocchio for each robot with cells to run, then the cells, ``jobs`` at a time.  Once a
+        """Pinocchio for each robot with cells to run, then the cells, ``jobs`` at a time.  ``progress`` hears, as they
+        happen: ``start``; per robot ``pinocchio-start``, ``pinocchio-step`` (what its process is doing) and
+        ``pinocchio``; per cell ``started`` (its number, of how many, how many left), ``step`` (each phase and step of
+        its process: formation, check, compiling, timing) and ``finished``.  Once a
         ``(method, backend)`` is killed (time, memory) on ``chain:N``, its larger chains are recorded as
         skipped: they would only be killed again."""
 
@@ -224,6 +229,7 @@ class EvalRunner:
         for robot in dict.fromkeys(c.robot for c in todo):
             written += self._time_pinocchio(robot)
         killed: dict[tuple[str, str, str], tuple[int, str]] = {}       # (family, method, backend) -> (N, status)
+        count, started = len(todo), 0
         while todo or running:
             while todo and len(running) < self.jobs:
                 cell = todo.pop(0)
@@ -237,8 +243,12 @@ class EvalRunner:
                     self.progress("finished", {"cell": cell, "rows": rows})
                     continue
                 spec = self._spec(kind="evaluate", robot=cell.robot, method=cell.method, backend=cell.backend)
-                running[pool.submit(execute, spec, self.plan.timeout, self.plan.memory_mb,
-                                    self.plan.check_timeout)] = cell
+                started += 1
+                where = {"cell": cell, "number": started, "of": count, "left": count - started}
+                self.progress("started", where)
+                running[pool.submit(execute, spec, self.plan.timeout, self.plan.memory_mb, self.plan.check_timeout,
+                                    on_event=lambda event, where=where: self.progress("step", {**where,
+                                                                                               "event": event}))] = cell
             if not running:
                 break
             finished, _ = cf.wait(list(running), return_when=cf.FIRST_COMPLETED)

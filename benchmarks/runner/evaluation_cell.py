@@ -50,8 +50,12 @@ def run_pinocchio(spec: dict) -> dict:
     robot = get_robot(spec["robot"]).numeric()
     q, qd, qdd = _states(robot, spec["states"])
     out: dict = {"dof": robot.dof, "floating": robot.floating, "pinocchio_version": None, "backends": {}}
+    steps = {"c++": "timing Pinocchio in C++" + ("" if pinocchio_cpp.is_built() else
+                                                 " (its C++ program is built first: once per machine, about 2 min)"),
+             "python": "timing Pinocchio from Python"}
     with _TimingLock(Path(spec["folder"])):
         for backend, timer in (("c++", pinocchio_cpp.time_cpp), ("python", pinocchio_cpp.time_python)):
+            step(steps[backend])
             try:
                 result = timer(robot, q, qd, qdd, budget_s=spec["budget_s"])
             except Exception as error:  # noqa: BLE001 - an engine that cannot be timed is a row that says why
@@ -63,6 +67,11 @@ def run_pinocchio(spec: dict) -> dict:
                                         "loop_overhead_us": result.get("loop_overhead_us"),
                                         "build_s": result.get("build_s")}
     return out
+
+
+def step(text: str) -> None:
+    """Say what the cell is doing within its phase (the parent shows it; no limit depends on it)."""
+    emit(PHASE_MARKER, {"step": text})
 
 
 def form_evaluation(spec: dict):
@@ -96,22 +105,27 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
                          f"{limit:,} (the largest function a cell compiles; "
                          + ", ".join(f"{n} {c:,}" for n, c in ops.items()) + ")"}
     folder.mkdir(parents=True, exist_ok=True)
+    step("writing the C and NumPy code")
     c_code, py_code = generate(terms, "c"), generate(terms, "python")
     generate_s = c_code.seconds + py_code.seconds
     build.write(c_code, folder)
     build.write(py_code, folder)
+    step("compiling the C code (" + ", ".join(timing.BUILDS) + ")")
     builds = timing.compile_builds(folder / f"{c_code.prefix}.c", c_code.prefix, folder)
+    step("checking the code against Pinocchio")
     module = build.load_python(folder / f"{c_code.prefix}.py")
     reference = build.check_reference(robot)
     checks = {name: build.check(robot, build.Library(b_.library, c_code.prefix), reference=reference)
               for name, b_ in builds.items()}
     checks["numpy"] = build.check(robot, build.python_evaluator(module), reference=reference)
     bad = [f"{name}: {failure}" for name, result in checks.items() for failure in result.failures()]
-    common = {"generate_s": generate_s, "printer": c_code.printer, "code_folder": str(folder)}
+    common = {"generate_s": generate_s, "printer": f"C: {c_code.printer}; NumPy: {py_code.printer}",
+              "code_folder": str(folder)}
     if bad:
         return {"status": "failed", "check": bad[0], **common}
     states_path = folder / "states.bin"
     timing.write_states(states_path, q, qd, qdd)
+    step("timing the code (waiting for the folder's timing lock first)")
     with _TimingLock(Path(spec["folder"])):
         timed = {name: timing.time_c(b_, states_path, spec["budget_s"]) for name, b_ in builds.items()}
         timed["numpy"] = timing.time_numpy(module, q, qd, qdd, spec["budget_s"])

@@ -3,7 +3,8 @@
 The parent writes a spec (JSON) to the cell's stdin: ``kind`` (the job: :data:`JOBS`), the cell's key, its limits.
 The cell reports its phases as they happen, each as one line ``EOMBENCH-PHASE {...}`` —
 ``{"phase": "formation"}`` as its formation begins, ``{"phase": "check", "formed": {...}}`` as its check begins,
-``{"partial": {counts}}`` as each count is known — and its result as one line ``EOMBENCH-RESULT {...}``.
+``{"partial": {counts}}`` as each count is known, ``{"step": "what it is doing"}`` within a phase (for the progress
+a user sees; no limit depends on it) — and its result as one line ``EOMBENCH-RESULT {...}``.
 Each phase has a time limit of its own (start-up, formation, check) and the memory limit holds throughout.
 Imports nothing of eombench: both sides use it.
 """

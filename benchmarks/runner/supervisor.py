@@ -93,7 +93,7 @@ def _raise_terminated(signum, frame):
 
 
 def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float | None = None,
-            startup_timeout: float = STARTUP_TIMEOUT) -> dict:
+            startup_timeout: float = STARTUP_TIMEOUT, on_event: Callable[[dict], None] | None = None) -> dict:
     """Run ``python -m eombench.benchmarks.runner.cell`` on ``spec`` under the limits; the child's result
     (or ``timeout``/``memory``/``error``) with ``wall_s`` and ``startup_s``.  Runs on any worker:
     threads or dask.
@@ -105,7 +105,9 @@ def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float |
     counts it had sent; only its ``check_status`` says ``timeout`` or ``memory``.  The memory limit
     is also the cell's own hard limit (``memory_mb`` goes in its spec): an allocation it refuses is
     ``memory`` too.  A process that ends without a result and was not stopped here is ``error`` with
-    the ``signal`` that killed it, or ``memory`` if its last words say an allocation failed.
+    the ``signal`` that killed it, or ``memory`` if its last words say an allocation failed.  ``on_event`` is
+    called (on the watching thread) with each phase line as the watch reads it: ``{"phase": "formation"}``,
+    ``{"phase": "check", …}``, ``{"step": …}`` — what a verb shows of a cell while it runs.
     """
     check_timeout = timeout if check_timeout is None else check_timeout
     start = time.perf_counter()
@@ -119,7 +121,7 @@ def execute(spec: dict, timeout: float, memory_mb: float, check_timeout: float |
     with _LIVE_LOCK:
         _LIVE.add(proc)
     try:
-        return _watch(proc, spec, start, timeout, memory_mb, check_timeout, startup_timeout)
+        return _watch(proc, spec, start, timeout, memory_mb, check_timeout, startup_timeout, on_event)
     finally:
         with _LIVE_LOCK:
             _LIVE.discard(proc)
@@ -293,7 +295,7 @@ def _fork_server() -> ForkServer | None:
 
 
 def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, check_timeout: float,
-           startup_timeout: float) -> dict:
+           startup_timeout: float, on_event: Callable[[dict], None] | None = None) -> dict:
     """:func:`execute`'s watch over one started cell process."""
     proc.stdin.write(json.dumps(spec))
     proc.stdin.close()
@@ -320,6 +322,8 @@ def _watch(proc, spec: dict, start: float, timeout: float, memory_mb: float, che
         while seen < len(events):
             arrival, event = events[seen]
             seen += 1
+            if on_event is not None and "partial" not in event:
+                on_event(event)
             if "partial" in event:
                 counted.update(event["partial"])
             elif event.get("phase") == "formation":
