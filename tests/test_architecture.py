@@ -133,7 +133,7 @@ def function_level_imports(modules: list[tuple[str, Path]]) -> list[tuple[str, i
 
 def _subpackage(module: str) -> str:
     parts = module.split(".")
-    return ".".join(parts[:3] if parts[1] == "benchmarks" and len(parts) > 3 else parts[:2])
+    return ".".join(parts[:3] if len(parts) > 3 and parts[1] == "benchmarks" else parts[:2])
 
 
 def private_imports_across_subpackages(modules: list[tuple[str, Path]]) -> list[str]:
@@ -148,6 +148,24 @@ def private_imports_across_subpackages(modules: list[tuple[str, Path]]) -> list[
                     continue
                 found += [f"{module} imports {source}.{a.name}" for a in node.names if a.name.startswith("_")]
     return found
+
+
+def lazy_name_uses(modules: list[tuple[str, Path]], names: set[str], holder: str) -> list[str]:
+    """Every use, outside the module ``holder`` that defines them, of a name the package root gives lazily
+    (``from eombench import form``, ``eombench.form``): a way up the layers that grimp cannot see, since the root
+    resolves it with ``importlib`` on first use."""
+    top = modules[0][0].split(".")[0]
+    found = []
+    for module, path in modules:
+        if module in (holder, top):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and _absolute(module, node, path.name == "__init__.py") == top:
+                found += [f"{module} imports {top}.{a.name}" for a in node.names if a.name in names]
+            elif (isinstance(node, ast.Attribute) and node.attr in names and isinstance(node.value, ast.Name)
+                  and node.value.id == top):
+                found.append(f"{module} uses {top}.{node.attr}")
+    return sorted(set(found))
 
 
 # ---------------------------------------------------------------------------
@@ -174,6 +192,20 @@ def planted(tmp_path, monkeypatch):
         (tmp_path / "planted" / name).write_text(text)
     monkeypatch.syspath_prepend(str(tmp_path))
     return tmp_path / "planted"
+
+
+def test_the_lazy_name_checker_finds_a_lower_module_that_reaches_the_api_through_the_root(tmp_path):
+    files = {"__init__.py": "import importlib\n\ndef __getattr__(name):\n    return importlib.import_module('p.api')\n",
+             "api.py": "def form():\n    return 1\n",
+             "low.py": "import p\n\ndef f():\n    return p.form()\n",
+             "lower.py": "from p import form\n",
+             "fine.py": "import p\nX = p.__name__\n"}
+    for name, text in files.items():
+        (tmp_path / "p" / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / "p" / name).write_text(text)
+    modules = [("p", tmp_path / "p" / "__init__.py")] + [(f"p.{n[:-3]}", tmp_path / "p" / n) for n in files
+                                                           if n != "__init__.py"]
+    assert lazy_name_uses(modules, {"form"}, "p.api") == ["p.low uses p.form", "p.lower imports p.form"]
 
 
 def test_the_checkers_find_a_planted_wrong_way_import_a_cycle_and_a_private_import(planted):
@@ -247,6 +279,33 @@ def test_imports_between_eombench_modules_are_at_module_level_and_every_lazy_imp
     inside = function_level_imports(MODULES)
     assert [f"{m}:{line} imports {name}" for m, line, name, internal, _ in inside if internal] == []
     assert [f"{m}:{line} imports {name}" for m, line, name, _, reason in inside if not reason] == []
+
+
+_LAZY_NAMES = """
+import json, sys
+import eombench
+loaded_with_the_package = "eombench.api" in sys.modules
+resolved = {name: getattr(eombench, name) for name in eombench.LAZY}
+import eombench.api
+print(json.dumps({"loaded_with_the_package": loaded_with_the_package, "lazy": eombench.LAZY,
+                  "same": {name: value is getattr(eombench.api, name) for name, value in resolved.items()},
+                  "api_all": sorted(eombench.api.__all__), "dir": sorted(set(eombench.LAZY) - set(dir(eombench)))}))
+"""
+
+
+def test_the_roots_lazy_names_resolve_all_from_the_api_which_the_package_does_not_load():
+    """The package root gives the API's names lazily (PEP 562), through ``importlib``, which no import checker
+    sees: each name must resolve, be the API's own object, come from ``eombench.api`` (the top layer) alone, and
+    ``import eombench`` must leave the API unloaded; and no module below uses a lazy name to reach the API."""
+    done = subprocess.run([sys.executable, "-c", _LAZY_NAMES], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    found = json.loads(done.stdout)
+    assert found["loaded_with_the_package"] is False
+    assert set(found["lazy"].values()) == {"eombench.api"}
+    assert sorted(found["lazy"]) == found["api_all"] and all(found["same"].values()) and found["dir"] == []
+    layers = [[s.strip() for s in layer.split("|")] for layer in LAYERS]
+    assert _layer_of("eombench.api", layers) == (0, "eombench.api")
+    assert lazy_name_uses(MODULES, set(found["lazy"]) - {"__version__"}, "eombench.api") == []
 
 
 def test_no_private_name_is_imported_across_subpackages():
