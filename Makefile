@@ -17,7 +17,7 @@ QUIET_EDITABLE := PYTHONWARNINGS="ignore:Editable installation:UserWarning"
 
 $(STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(QUIET_EDITABLE) $(BIN)/python -m pip install --quiet -e ".[test,peers]"
+	$(QUIET_EDITABLE) $(BIN)/python -m pip install --quiet -e ".[test,peers,notebook]"
 	@$(BIN)/python -m eombench.graph.casadi_reader
 	@$(BIN)/python -m eombench.graph.symengine_reader
 	@touch $(STAMP)

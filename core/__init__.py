@@ -29,19 +29,19 @@ The layers, each importing only those below it (a contract in the test suite, ``
 
 From Python (a notebook), the names of :mod:`eombench.api` stand here: ``eombench.__version__``,
 ``eombench.robot(spec)``, ``eombench.available_methods()``, ``eombench.form(robot, method, backend)``,
-``eombench.verify(spec, methods)``, ``eombench.load(store)``, ``eombench.report(stores, out)``.  They are
-resolved on first use (PEP 562's module ``__getattr__``), not imported with the package: the API stands on
-every layer (sympy, the engines, pandas, matplotlib), and ``import eombench.api`` takes 2.4 to 3.4 s on this
-2-core machine where ``import eombench.errors`` takes 0.05 to 0.09 s (measured with ``python -c``, three runs
-each) — a cost every benchmark cell's process and every verb would pay before its work if the root imported the
-API eagerly.  ``tests/test_architecture.py`` checks that each lazy name resolves, comes from
-:mod:`eombench.api`, and that importing the package leaves the API unloaded.
+``eombench.explain(robot, method)``, ``eombench.verify(spec, methods)``, ``eombench.load(store)``,
+``eombench.report(stores, out)``.  They are resolved on first use (PEP 562's module ``__getattr__``), not imported
+with the package: the API stands on every layer (sympy, the engines, pandas, matplotlib), and
+``import eombench.api`` takes 2.4 to 3.4 s on this 2-core machine where ``import eombench.errors`` takes 0.05 to
+0.09 s (measured with ``python -c``, three runs each) — a cost every benchmark cell's process and every verb would
+pay before its work if the root imported the API eagerly.  ``tests/test_architecture.py`` checks that each lazy
+name resolves, comes from :mod:`eombench.api`, and that importing the package leaves the API unloaded.
 """
 
 import importlib
 
-LAZY = {name: "eombench.api" for name in ("__version__", "robot", "available_methods", "form", "verify", "load",
-                                          "report", "Formation", "Verification")}
+LAZY = {name: "eombench.api" for name in ("__version__", "robot", "available_methods", "form", "explain", "verify",
+                                          "load", "report", "Formation", "Explanation", "Verification")}
 """The names this package gives from Python, each from the module that holds it (loaded on first use)."""
 
 

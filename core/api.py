@@ -37,6 +37,7 @@ import sympy as sp
 from eombench import notation
 from eombench.benchmarks.harness import verify as harness_verify
 from eombench.benchmarks.harness.canonical import CanonicalForm, canonical_form, inverse_dynamics, mhg_terms
+from eombench.benchmarks.harness.constrained import ConsistentState, consistent_states, simulate
 from eombench.benchmarks.results import store as results_store
 from eombench.benchmarks.results.load import results_to_report
 from eombench.benchmarks.results.schema import EVALUATION_FILENAME
@@ -45,6 +46,8 @@ from eombench.methods.backends import BACKENDS
 from eombench.methods.base import Formed
 from eombench.methods.registry import UnknownMethodError, get_method, method_names
 from eombench.methods.steps import for_display
+from eombench.reports import explain as explain_module
+from eombench.reports.demo.drawing import Drawing
 from eombench.reports.site import FORMATS, write_report
 from eombench.robots.catalogue import get_robot
 from eombench.robots.model import Robot
@@ -294,9 +297,69 @@ class Formation:
     def _repr_latex_(self) -> str:
         return f"$${self.latex()}$$"
 
+    def simulate(self, seconds: float = 2.0, frames: int = 60, q=None, qd=None):
+        """A motion under gravity with no drives from ``q``, ``q̇`` (default: from rest at a sample configuration;
+        on the constraint manifold for a mechanism), integrated from this formation's own ``M``, ``h``, ``g`` and,
+        for a mechanism, its multiplier terms with the constraints at acceleration level (10.40) — ``verify``'s
+        motion check (:func:`~eombench.benchmarks.harness.constrained.simulate`).  Returns the motion: ``t``,
+        ``q[frame]``, its relative energy drift and its constraint drift."""
+        robot, n = self.formed.robot, self.n
+        if q is None:
+            q = (consistent_states(robot, 1, seed=1)[0].q if robot.constraints
+                 else np.array([0.6 if j.is_revolute else 0.05 for j in robot.joints]))
+        q = _as_float(q, n, "q")
+        qd = np.zeros(n) if qd is None else _as_float(qd, n, "qd")
+        graph = self.formed.backend.graph(self.formed.residuals)
+        return simulate(graph, robot, ConsistentState(q, qd, np.zeros(n)), seconds, frames)
+
+    def animation(self, seconds: float = 2.0, frames: int = 60, q=None, qd=None):
+        """The mechanism moving along :meth:`simulate`'s motion, as a matplotlib ``FuncAnimation`` (in a notebook:
+        ``IPython.display.HTML(animation.to_jshtml())``), drawn as the teaching page draws it."""
+        motion = self.simulate(seconds, frames, q, qd)
+        numeric = self.formed.robot.numeric() if self.formed.robot.is_parametric else self.formed.robot
+        title = f"{self.formed.robot.name}: {seconds:g} s under gravity ({self.method}'s equations)"
+        return Drawing(numeric, motion.q).matplotlib_animation(motion.t, title)
+
     def __repr__(self) -> str:
         return (f"<Formation of {self.formed.robot.name} ({self.n} coordinates) by {self.method} on {self.backend}, "
                 f"formed in {self.seconds:.3g} s: a, Gamma, Q of form (10.9); M, h, g, tau numeric>")
+
+
+# ---------------------------------------------------------------------------
+# explain
+# ---------------------------------------------------------------------------
+
+
+class Explanation:
+    """A method's derivation step by step, in the handout's order, symbols and equation numbers, ending in form
+    (10.9): what ``eombench explain`` prints, with ``steps`` (each a :class:`~eombench.methods.steps.Step`: title,
+    equation numbers, a sentence, the quantities), ``text`` and, in a notebook, MathML."""
+
+    def __init__(self, derivation: explain_module.Derivation):
+        self.derivation = derivation
+        self.steps = derivation.steps
+        self.method, self.title = derivation.method, derivation.title
+
+    @property
+    def text(self) -> str:
+        return explain_module.render(self.derivation, "text")
+
+    def _repr_html_(self) -> str:
+        return explain_module.render_html_body(self.derivation)
+
+    def __repr__(self) -> str:
+        return self.text
+
+
+def explain(spec: str | Robot, method: str) -> Explanation:
+    """``eombench explain``: ``method``'s derivation on a robot of at most 3 coordinates, made parametric (masses,
+    lengths, inertias as symbols with the robot's numbers as defaults), each quantity simplified."""
+    model = robot(spec)
+    if model.dof > MAX_DOF:
+        raise InputError(f"robot {model.name!r} has {model.dof} coordinates; explain shows derivations of robots with "
+                         f"at most {MAX_DOF}")
+    _method(method)
+    return Explanation(explain_module.derive(model, method))
 
 
 # ---------------------------------------------------------------------------
@@ -395,5 +458,5 @@ def report(stores: str | Path | Iterable[str | Path], out: str | Path = "report"
     return write_report(frame, Path(out), list(formats))
 
 
-__all__ = ["Formation", "Verification", "__version__", "available_methods", "form", "load", "report", "robot",
-           "verify"]
+__all__ = ["Explanation", "Formation", "Verification", "__version__", "available_methods", "explain", "form", "load",
+           "report", "robot", "verify"]

@@ -12,7 +12,7 @@ from eombench.errors import InputError
 from eombench.methods.registry import UnknownMethodError, get_method
 from eombench.reports import demo, explain
 from eombench.reports.site import FORMATS, write_report
-from eombench.robots.catalogue import get_robot, robot_names
+from eombench.robots.catalogue import get_robot, robot_file, robot_names
 from eombench.robots.model import ModelError
 from eombench.robots.parametric import MAX_DOF
 
@@ -93,7 +93,8 @@ def explain_command(
 
 def demo_command(
     robot: Annotated[str, typer.Option("--robot", metavar="ROBOT", help="A robot with at most 3 DoF.")] = "planar_2r",
-    out: Annotated[str, typer.Option("--out", metavar="DIR", help="Folder for demo.html, demo.md, demo.tex.")]
+    out: Annotated[str, typer.Option("--out", metavar="DIR", help="Folder for demo.html, demo.md, demo.tex, "
+                                                                  "demo.ipynb.")]
     = "demo",
     methods: Annotated[str | None, typer.Option(
         "--methods", metavar="LIST", show_default=False,
@@ -105,7 +106,8 @@ def demo_command(
     and any installed method that declares its place), checks that they reduce to the same (10.9) (symbolically,
     and exactly with
     'verify'), compares it with Pinocchio, MuJoCo and PyBullet at a sample state, writes DIR/demo.html (MathML),
-    DIR/demo.md and DIR/demo.tex, and prints a short summary. Exit 1 if a check fails.
+    DIR/demo.md, DIR/demo.tex and DIR/demo.ipynb (the same derivation made live through eombench's Python API, for
+    Jupyter; needs the notebook extra), and prints a short summary. Exit 1 if a check fails.
     """
 
     model = _teaching_robot(robot)
@@ -117,6 +119,13 @@ def demo_command(
     make_folder(folder)                      # the last check, before the derivations
     result = demo.build(model, chosen)
     written = demo.write_demo(result, folder)
+    file = robot_file(robot)                 # the notebook runs in DIR: a robot file by its absolute path
+    try:
+        written["notebook"] = demo.write_notebook(str(file) if file else robot, model.name, chosen,
+                                                  {m: get_method(m).title for m in chosen}, bool(model.constraints),
+                                                  folder)
+    except demo.NotebookUnavailable as error:
+        typer.echo(f"eombench: warning: {error}", err=True)
     typer.echo(demo.summary_text(result))
     typer.echo("")
     for kind, path in written.items():

@@ -32,7 +32,9 @@ constraint Jacobian ``J``, and the page adds
 Written as ``demo.html`` (equations in MathML, rendered natively by browsers,
 no network), ``demo.md`` (LaTeX between ``$$``) and ``demo.tex`` for lecture
 notes (and, for a mechanism, ``mechanism.svg`` and ``mechanism-frames.svg``);
-:func:`summary_text` is the short text printed on the terminal.
+:func:`summary_text` is the short text printed on the terminal.  ``demo.ipynb``
+(:mod:`~eombench.reports.demo.notebook`) is the same derivation made live through
+:mod:`eombench.api`, to run in Jupyter.
 
 The parts: :mod:`~eombench.reports.demo.model` builds it, :mod:`~eombench.reports.demo.drawing` draws the
 mechanism, :mod:`~eombench.reports.demo.pages` writes the pages and the summary.
@@ -48,7 +50,9 @@ from eombench.reports.demo.model import (
     own_kkt,
     sample_state,
 )
+from eombench.reports.demo.notebook import NOTEBOOK, NotebookUnavailable, write_notebook
 from eombench.reports.demo.pages import summary_text, to_html, to_latex, to_markdown, write_demo
 
-__all__ = ["MOTION_SECONDS", "STRIP_FRAMES", "Demo", "Drawing", "build", "default_methods", "own_kkt", "sample_state",
-           "summary_text", "to_html", "to_latex", "to_markdown", "write_demo"]
+__all__ = ["MOTION_SECONDS", "NOTEBOOK", "STRIP_FRAMES", "Demo", "Drawing", "NotebookUnavailable", "build",
+           "default_methods", "own_kkt", "sample_state", "summary_text", "to_html", "to_latex", "to_markdown",
+           "write_demo", "write_notebook"]

@@ -234,6 +234,46 @@ class Drawing:
                 f"viewBox='0 0 {total:.0f} {h:.0f}' width='100%' style='max-width:{total:.0f}px' role='img' "
                 f"aria-label='{len(picks)} frames of the motion'>{''.join(panels)}</svg>")
 
+    def matplotlib_animation(self, t: np.ndarray, title: str = ""):
+        """The path as a matplotlib animation (``FuncAnimation``, one frame per state of the path at the times ``t``):
+        the links' bars and centres of mass, the base's pivots and the cut points, in the same view as the SVG;
+        ``.to_jshtml()`` makes it a self-contained player for a notebook."""
+        import matplotlib.pyplot as plt  # 0.40 s (pyplot) and 0.01 s (animation) here: only for a notebook's motion
+        from matplotlib.animation import FuncAnimation
+
+        span = np.maximum(self.high - self.low, 1e-9)
+        fig, ax = plt.subplots(figsize=(5.0, 5.0 * min(max(span[1] / span[0], 0.4), 1.6)))
+        pad = 0.08 * span.max()
+        ax.set_xlim(self.low[0] - pad, self.high[0] + pad)
+        ax.set_ylim(self.low[1] - pad, self.high[1] + pad)
+        ax.set_aspect("equal")
+        ax.set_axis_off()
+        ax.set_title(title or self.view, fontsize=9)
+        first = self.scene(self.q[0])
+        for p in first["pivots"]:
+            ax.plot(*p, marker="^", color="#444", markersize=9)
+        bars = [ax.plot([], [], "-o", color=LINK_COLOURS[k % len(LINK_COLOURS)], lw=3, markersize=4)[0]
+                for k in range(len(first["links"]))]
+        masses = [ax.plot([], [], "o", color="black", markersize=3)[0] for _ in first["links"]]
+        cuts = ax.plot([], [], "o", mfc="none", mec=CUT_COLOUR, markersize=9, mew=2)[0]
+        clock = ax.text(0.02, 0.02, "", transform=ax.transAxes, fontsize=9, color="#444")
+
+        def draw(k: int):
+            scene = self.scene(self.q[k])
+            for line, dot, link in zip(bars, masses, scene["links"]):
+                xy = np.array(link["bars"])
+                line.set_data(xy[:, 0], xy[:, 1])
+                dot.set_data([link["com"][0]], [link["com"][1]])
+            xy = np.array(scene["cuts"]).reshape(-1, 2)
+            cuts.set_data(xy[:, 0], xy[:, 1])
+            clock.set_text(f"t = {t[k]:.2f} s")
+            return [*bars, *masses, cuts, clock]
+
+        interval = 1000 * float(t[1] - t[0]) if len(t) > 1 else 100.0
+        animation = FuncAnimation(fig, draw, frames=len(self.q), interval=interval, blit=True)
+        plt.close(fig)                  # the player draws its frames itself; no still figure besides it
+        return animation
+
     def animation(self, loop: np.ndarray, seconds: float) -> str:
         """The same path as an SMIL animation (``<animate>`` on the bars' points and the dots' centres),
         repeating; with a legend of the links."""
