@@ -30,7 +30,7 @@ demo: setup
 	$(BIN)/eombench scale --n 1..8 --methods newton_euler,general_laws --backends symengine,casadi --out results --quiet
 	$(BIN)/eombench report results --out report
 	@echo
-	@echo "open demo/demo.html (the handout's four methods, one form (10.9)) and report/index.html (the comparison report)"
+	@echo "open demo/demo.html (the handout's four methods, one form (10.9); demo/demo.ipynb runs it in Jupyter) and report/index.html (the comparison report)"
 
 # ruff (pyproject.toml's rule set) and the layer contract (import-linter: every import, those inside functions
 # included, goes down the layers of core/__init__.py; a cell's process never loads the supervisor). import-linter

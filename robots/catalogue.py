@@ -319,6 +319,14 @@ def short_names(specs) -> dict[str, str]:
             depth[s] += 1
 
 
+def robot_files_header(specs, names: dict[str, str] | None = None) -> list[str]:
+    """The header of a run: each robot file's path, once, under the name the rest of the run shows it by
+    (``names``, default :func:`short_names`)."""
+    specs = list(dict.fromkeys(specs))
+    names = names or short_names(specs)
+    return [f"robot {names[s]}: {robot_file(s)}" for s in specs if robot_file(s) is not None]
+
+
 def short_name(spec: str) -> str:
     """:func:`short_names` of one robot."""
     return short_names([spec])[spec]

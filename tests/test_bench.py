@@ -81,6 +81,21 @@ def test_bench_writes_a_store_pandas_reads_with_one_call(small_run):
     for engine in ("pinocchio", "mujoco", "pybullet"):            # every cell beside every engine
         assert ran[f"vs_{engine}"].lt(1e-9).all(), engine
     assert ours.fingerprint.map(len).eq(3 * 3 * 2).all()
+    # a fresh --out: the peer's refused canonical rows this run wrote are no resume
+    assert "resuming" not in result.stderr, result.stderr
+
+
+def test_a_peer_named_in_methods_runs_on_its_engine_added_to_the_backends(tmp_path):
+    """``--backends casadi`` with the sympy peer ``sympy_kane`` named: the peer runs on sympy, and the run says that
+    it added the backend (it refused the command before)."""
+    result = eombench("bench", "--robots", "planar_2r", "--methods", "newton_euler,sympy_kane", "--backends", "casadi",
+                      "--target", "mhg", "--repeat", "1", "--out", str(tmp_path), "--quiet")
+    assert result.returncode == 0, result.stderr
+    note = "--backends: added sympy for the peer sympy_kane, which runs on it only"
+    assert note in result.stdout and note in result.stderr and "resuming" not in result.stderr
+    rows = [json.loads(line) for line in (tmp_path / "results.jsonl").read_text().splitlines()]
+    assert {(r["method"], r["backend"], r["status"]) for r in rows} == {("newton_euler", "casadi", "ok"),
+                                                                        ("sympy_kane", "sympy", "ok")}
 
 
 def test_a_rerun_runs_nothing_and_force_adds_rows_beside_the_old(small_run, tmp_path):

@@ -216,3 +216,12 @@ def test_docstring_examples_run():
     from eombench.robots import chains
 
     assert doctest.testmod(chains).failed == 0
+
+
+def test_short_names_tell_files_apart_by_as_few_folders_as_needed(tmp_path):
+    left, right, alone = tmp_path / "left" / "arm.urdf", tmp_path / "right" / "arm.urdf", tmp_path / "x" / "leg.urdf"
+    names = catalogue.short_names(["planar_2r", str(left), str(right), f"{alone}+floating", "chain:3"])
+    assert names == {"planar_2r": "planar_2r", str(left): "left/arm.urdf", str(right): "right/arm.urdf",
+                     f"{alone}+floating": "leg.urdf+floating", "chain:3": "chain:3"}
+    assert catalogue.robot_file("iiwa") is None and catalogue.robot_file(f"{alone}+floating") == alone
+    assert catalogue.robot_files_header(["iiwa", str(left)]) == [f"robot {left.name}: {left}"]

@@ -82,6 +82,29 @@ def test_methods_imports_no_peer_tool_and_names_each_methods_backends():
     assert "installed" in done.stdout
 
 
+def test_verify_shows_a_robot_file_by_its_name_and_its_path_once(tmp_path):
+    """``verify`` titled a file's robot by the URDF's robot name, ``bench`` by the full path; every verb shows it by
+    its file name now, with the path once, in the header."""
+    folder = tmp_path / "models"
+    folder.mkdir()
+    urdf = folder / "swing.urdf"
+    urdf.write_text(_pendulum_urdf())
+    result = run("verify", str(urdf), "--methods", "newton_euler", "--states", "2")
+    assert result.exit_code == 0, result.output
+    assert result.stdout.count(str(urdf)) == 1 and f"robot swing.urdf: {urdf}" in result.stdout
+    assert "Methods on swing.urdf" in result.stdout and "pendulum_of_the_file" not in result.stdout
+
+
+def _pendulum_urdf() -> str:
+    return """<robot name="pendulum_of_the_file">
+  <link name="base"/>
+  <link name="arm"><inertial><origin xyz="0 0 -0.5"/><mass value="2"/>
+    <inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.01"/></inertial></link>
+  <joint name="swing" type="revolute"><parent link="base"/><child link="arm"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+</robot>"""
+
+
 def test_methods_lists_a_broken_plugin_as_unavailable_and_does_not_crash(monkeypatch):
     use_entry_points(monkeypatch, **PLUGINS)
     table = run("methods")

@@ -58,6 +58,24 @@ def test_pinocchio_is_timed_in_cpp_and_python_and_the_ratio_is_to_its_cpp_time(r
         assert row["ratio"] == pytest.approx(row["batch_us"] / cpp[row["function"]], rel=1e-12)
 
 
+def test_progress_says_from_the_first_second_which_cell_which_phase_and_how_many_are_left(run):
+    """``evaluate`` printed nothing for its first 97 s (Pinocchio's C++ program building, then the cells); each step
+    is a line now, with the time since the start."""
+    _, done = run
+    lines = [line for line in done.stderr.splitlines() if line.startswith("[")]
+    clocks = [float(re.match(r"\[\s*([0-9.]+) s\]", line).group(1)) for line in lines]
+    assert clocks and clocks[0] < 1.0 and clocks == sorted(clocks)
+    text = " ".join(done.stderr.split())
+    assert "2 cells to run" in text and "Pinocchio on planar_2r: timing Pinocchio in C++" in text
+    assert "Pinocchio on planar_2r: timing Pinocchio from Python" in text
+    for number, backend in ((1, "sympy"), (2, "casadi")):
+        cell = f"cell {number} of 2"
+        assert f"{cell} ({2 - number} left after it): planar_2r · newton_euler · {backend}: starting" in text
+        for step in ("formation (the method's (10.9) and the four functions)", "check phase", "compiling the C code",
+                     "checking the code against Pinocchio", "timing the code"):
+            assert f"{cell}: planar_2r · newton_euler · {backend}: {step}" in text, (cell, step)
+
+
 def test_the_summary_names_pinocchio_and_the_cells(run):
     _, done = run
     assert "Pinocchio" in done.stdout and "newton_euler" in done.stdout and "×" in done.stdout

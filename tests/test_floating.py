@@ -16,7 +16,7 @@ from eombench.benchmarks.peers.casadi_peers import Urdf2casadi
 from eombench.robots.catalogue import get_robot
 from eombench.robots.dh import from_dh
 from eombench.robots.export import to_mjcf, to_urdf
-from eombench.robots.floating import PITCH_LIMIT, make_floating, trunk_pose, velocity_map
+from eombench.robots.floating import PITCH_LIMIT, describe_base, make_floating, trunk_pose, velocity_map
 from eombench.robots.mjcf import load_mjcf
 from eombench.robots.model import FREE_JOINT_PARTS, ModelError
 from eombench.robots.urdf import load_urdf
@@ -228,3 +228,37 @@ def test_a_floating_robot_standing_on_a_welded_foot_is_form_10_40_and_agrees_wit
     assert {row["method"] for row in pinocchio} == {"newton_euler", "crba"}
     assert all(row["status"] == "ok" and row["ok"] and row["qdd"] <= 1e-9 and row["lam"] <= 1e-9 for row in pinocchio)
     assert report["ok"] is True and constrained["ok"] is True
+
+
+URDF_ROOT_ON_WORLD = """<robot name="welded"><link name="world"/>
+  <link name="arm"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/>
+  </inertial></link>
+  <joint name="weld" type="fixed"><parent link="world"/><child link="arm"/></joint>
+  <link name="fore"><inertial><mass value="1"/><inertia ixx="0.1" ixy="0" ixz="0" iyy="0.1" iyz="0" izz="0.1"/>
+  </inertial></link>
+  <joint name="hinge" type="continuous"><parent link="arm"/><child link="fore"/><axis xyz="0 0 1"/></joint>
+</robot>"""
+
+
+@pytest.mark.parametrize("spec, line", [
+    ("ur5", ""),                                    # its file welds base_link to a world link
+    ("scara", ""), ("planar_2r", ""), ("chain:3", ""), ("delta", ""),   # a DH table, a chain, an MJCF file
+    ("iiwa", "fixed base: the file leaves its root link 'lbr_iiwa_link_0' unattached, read here as welded to the "
+             "world (append '+floating' to the robot to set it free)"),
+    ("solo12", "floating base: free joint 'root_joint' moves 'base_link'"),
+])
+def test_the_fixed_base_line_is_only_for_a_file_that_leaves_its_root_unattached(spec, line):
+    """Every fixed-base arm printed "fixed base: link 'world' is welded to the world (append '+floating' …)", a line
+    meant for files (most legged robots') that leave the root unattached; it is printed for those alone."""
+    text = describe_base(get_robot(spec))
+    assert text.startswith(line) if line else text == ""
+
+
+def test_a_urdf_that_welds_its_root_to_world_gets_no_fixed_base_line(tmp_path):
+    welded = tmp_path / "welded.urdf"
+    welded.write_text(URDF_ROOT_ON_WORLD)
+    assert describe_base(get_robot(str(welded))) == ""
+    loose = tmp_path / "loose.urdf"
+    loose.write_text(URDF_ROOT_ON_WORLD.replace('<link name="world"/>', "").replace(
+        '<joint name="weld" type="fixed"><parent link="world"/><child link="arm"/></joint>', ""))
+    assert describe_base(get_robot(str(loose))).startswith("fixed base: the file leaves its root link 'arm'")

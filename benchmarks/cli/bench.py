@@ -30,7 +30,7 @@ from eombench.benchmarks.runner.protocol import DEFAULT_CHECK_TIMEOUT
 from eombench.errors import InputError
 from eombench.methods.backends import BACKENDS
 from eombench.methods.registry import method_names
-from eombench.robots.catalogue import get_robot, robot_file, short_names
+from eombench.robots.catalogue import get_robot, robot_files_header, short_names
 from eombench.robots.chains import MAX_CHAIN_DOF
 
 DEFAULT_OUT = "results"
@@ -135,26 +135,27 @@ def _runs_on(method: str) -> list[str]:
     return list(PEERS[method].backends) if method in PEERS else list(BACKENDS)
 
 
-def _with_peer_engines(methods: list[str], backends: list[str],
-                       methods_text: str | None) -> tuple[list[str], list[str]]:
-    """``backends`` with the engine of each peer named in ``--methods`` that none of them runs on (a user who names a
-    peer wants it run, and it runs on its own engine only), and one sentence per engine so added."""
+def _peer_engines(methods: list[str], backends: list[str], methods_text: str | None) -> tuple[dict, list[str]]:
+    """The engine of each peer named in ``--methods`` that none of ``backends`` is (a user who names a peer wants it
+    run, and it runs on its own engine only) — ``{peer: [engine]}``, for that peer alone, not for the methods — and
+    one sentence per engine so added."""
     if methods_text is None:
-        return backends, []
-    added, notes = list(backends), []
+        return {}, []
+    added, notes = {}, []
     for method in methods:
-        if method in PEERS and not any(b in _runs_on(method) for b in added):
+        if method in PEERS and not any(b in _runs_on(method) for b in backends):
             engine = _runs_on(method)[0]
-            added.append(engine)
+            added[method] = [engine]
             notes.append(f"--backends: added {engine} for the peer {method}, which runs on it only")
     return added, notes
 
 
 def _check_plan(units: int, unit: str, methods: list[str], backends: list[str], repeat: int,
-                methods_text: str | None, backends_text: str | None, targets: int = 1) -> None:
+                methods_text: str | None, backends_text: str | None, targets: int = 1,
+                peer_backends: dict | None = None) -> None:
     """The plan has cells, each named method a backend to run on, each named backend a method, and not
     more than :data:`MAX_CELLS` cells; checked from the counts alone, before the plan is built."""
-    pairs = {m: [b for b in backends if b in _runs_on(m)] for m in methods}
+    pairs = {m: [b for b in backends if b in _runs_on(m)] + (peer_backends or {}).get(m, []) for m in methods}
     if methods_text is not None:
         for method, chosen in pairs.items():
             if not chosen:
@@ -287,11 +288,6 @@ class _Progress:
     _line = line
 
 
-def robot_files_header(specs, names: dict[str, str]) -> list[str]:
-    """The header of a run: each robot file's path, once, under the name the rest of the run shows it by."""
-    return [f"robot {names[s]}: {robot_file(s)}" for s in dict.fromkeys(specs) if robot_file(s) is not None]
-
-
 def _check_and_run(make_plan, units, unit: str, methods: str | None, backends: str | None, repeat: int,
                    target: str, out: str, jobs: int | None, dask: str | None, quiet: bool, **limits):
     """The checks ``bench`` and ``scale`` share, after their own, then the plan and its run.
@@ -303,13 +299,14 @@ def _check_and_run(make_plan, units, unit: str, methods: str | None, backends: s
     folder = writable_folder(out, store=STORE_FILE)
     _dask_address(dask)
     method_list, backend_list = _methods(methods), _backends(backends)
-    backend_list, notes = _with_peer_engines(method_list, backend_list, methods)
+    peer_backends, notes = _peer_engines(method_list, backend_list, methods)
     unit_list = units()
-    _check_plan(len(unit_list), unit, method_list, backend_list, repeat, methods, backends, len(target))
+    _check_plan(len(unit_list), unit, method_list, backend_list, repeat, methods, backends, len(target),
+                peer_backends)
     executor = _Executor(jobs, dask)             # an unreachable --dask is refused here
     try:
         make_folder(folder)                      # the last check, before the plan
-        plan = make_plan(unit_list, method_list, backend_list, repeat, target, **limits)
+        plan = make_plan(unit_list, method_list, backend_list, repeat, target, peer_backends=peer_backends, **limits)
         return (*_run(plan, out, executor, quiet, notes), notes)
     finally:
         executor.close()

@@ -25,7 +25,6 @@ from eombench.benchmarks.cli.bench import (
     _names,
     _positive,
     _robots,
-    robot_files_header,
 )
 from eombench.benchmarks.cli.common import (
     JsonOption,
@@ -49,7 +48,7 @@ from eombench.benchmarks.runner.protocol import DEFAULT_EVALUATION_CHECK_TIMEOUT
 from eombench.errors import InputError
 from eombench.methods.backends import BACKENDS
 from eombench.methods.registry import get_method, method_names
-from eombench.robots.catalogue import get_robot, short_name, short_names
+from eombench.robots.catalogue import get_robot, robot_files_header, short_name, short_names
 
 
 def _one(names: list[str], option: str) -> str:

@@ -29,6 +29,7 @@ from eombench.errors import InputError
 from eombench.methods.algebra import Backend, BackendLimitation
 from eombench.methods.backends import BACKENDS
 from eombench.methods.registry import UnknownMethodError, get_method, method_entries, method_names
+from eombench.robots.catalogue import robot_file, robot_files_header, short_name
 
 # ---------------------------------------------------------------------------
 # eombench methods
@@ -123,7 +124,9 @@ def derive_command(
         form = canonical_form(formed, simplify=simplify)
     except BackendLimitation as error:
         raise InputError(f"--simplify: {error}; use --no-simplify or --backend sympy") from None
-    typer.echo(render(form, output_format, title=f"{chosen.title} on {model.name}"))
+    file = robot_file(robot)
+    title = f"{chosen.title} on {short_name(robot)}" + (f" ({file})" if file else "")    # the path once, in the header
+    typer.echo(render(form, output_format, title=title))
 
 
 # ---------------------------------------------------------------------------
@@ -168,10 +171,13 @@ def verify_command(
         report = verify(model, names, states=states, exact_states=exact_states, seed=seed, tol=tol, timeout=timeout)
         print_json(report)
     else:
+        name = short_name(robot)
+        for line in robot_files_header([robot], {robot: name}):
+            console.print(escape(line))
         with console.status("") as status:
             report = verify(model, names, states=states, exact_states=exact_states, seed=seed, tol=tol,
-                            timeout=timeout, progress=lambda text: status.update(f"{model.name}: {text}"))
-        _print_verify(report)
+                            timeout=timeout, progress=lambda text: status.update(f"{name}: {text}"))
+        _print_verify(report, name)
     problems = failures(report)
     if problems:
         for p in problems:
@@ -179,9 +185,9 @@ def verify_command(
         raise typer.Exit(1)
 
 
-def _print_verify(report: dict) -> None:
+def _print_verify(report: dict, name: str) -> None:
     console = stdout_console()
-    t = Table(title=f"Methods on {report['robot']} ({report['dof']} DoF, sympy)")
+    t = Table(title=f"Methods on {escape(name)} ({report['dof']} DoF, sympy)")
     for column in ("method", "status", "form (s)", "checks"):
         t.add_column(column)
     for m in report["methods"]:

@@ -24,7 +24,7 @@ from eombench.benchmarks.engines import EngineUnavailable, engines_for
 from eombench.benchmarks.harness.references import DEFAULT_ENGINES, QUANTITIES, cross_check, disagreements
 from eombench.benchmarks.harness.states import bytes_held_per_state
 from eombench.errors import InputError
-from eombench.robots.catalogue import list_robots
+from eombench.robots.catalogue import list_robots, robot_files_header, short_name
 
 
 def robots_command(json_output: JsonOption = False) -> None:
@@ -130,7 +130,7 @@ def references_command(
         for problem in problems:
             click.echo(f"eombench: {problem}", err=True)
     else:
-        _print_references(report, problems)
+        _print_references(report, problems, robot)
     if problems:
         raise typer.Exit(1)
 
@@ -176,10 +176,12 @@ def _joints(joint_types: str, floating: bool, longest: int = 12) -> str:
     return " ".join(f"{count}{kind}" for kind, count in runs)
 
 
-def _print_references(report: dict, problems: list[str]) -> None:
+def _print_references(report: dict, problems: list[str], spec: str) -> None:
     tol = report["tol"]
     console = stdout_console()
-    table = Table(title=f"Reference engines on {escape(report['robot'])} ({report['dof']} DoF)",
+    for line in robot_files_header([spec], {spec: short_name(spec)}):
+        console.print(escape(line))
+    table = Table(title=f"Reference engines on {escape(short_name(spec))} ({report['dof']} DoF)",
                   caption=f"largest relative difference over {report['states']} random states (seed {report['seed']})",
                   title_justify="left", caption_justify="left")
     table.add_column("engines")

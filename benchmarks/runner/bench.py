@@ -394,24 +394,26 @@ def predicted_formation(history: list[tuple[int, float]], n: int) -> tuple[float
 
 
 def bench_plan(robots: list[str], methods: list[str], backends: list[str], repeat: int,
-               target: str | list[str] = "canonical", **options) -> Plan:
-    """Groups = the repetitions of each (robot, target, method, backend); peers on their own backends only."""
+               target: str | list[str] = "canonical", peer_backends: dict | None = None, **options) -> Plan:
+    """Groups = the repetitions of each (robot, target, method, backend); peers on their own backends only, and on
+    ``peer_backends[peer]`` besides (the engine of a peer named without it)."""
     groups = []
     for robot in robots:
         for t in _targets(target):
             for method in methods:
-                for backend in _backends_of(method, backends):
+                for backend in _backends_of(method, backends, peer_backends):
                     groups.append([Cell(robot, method, backend, r, t) for r in range(repeat)])
     return Plan("bench", groups, **options)
 
 
 def scale_plan(family: str, sizes: list[int], methods: list[str], backends: list[str], repeat: int = 1,
-               target: str | list[str] = "canonical", **options) -> Plan:
-    """Groups = the sizes (ascending) of each (target, method, backend), repetitions inside."""
+               target: str | list[str] = "canonical", peer_backends: dict | None = None, **options) -> Plan:
+    """Groups = the sizes (ascending) of each (target, method, backend), repetitions inside (``peer_backends`` as in
+    :func:`bench_plan`)."""
     groups = []
     for t in _targets(target):
         for method in methods:
-            for backend in _backends_of(method, backends):
+            for backend in _backends_of(method, backends, peer_backends):
                 groups.append([Cell(f"{family}:{n}", method, backend, r, t) for n in sorted(sizes)
                                for r in range(repeat)])
     return Plan("scale", groups, **options)
@@ -421,11 +423,13 @@ def _targets(target: str | list[str]) -> list[str]:
     return [target] if isinstance(target, str) else list(target)
 
 
-def _backends_of(method: str, backends: list[str]) -> list[str]:
-    """The backends of ``backends`` that ``method`` runs on: a peer its own, a method eombench's."""
+def _backends_of(method: str, backends: list[str], peer_backends: dict | None = None) -> list[str]:
+    """The backends of ``backends`` that ``method`` runs on: a peer its own (and ``peer_backends[method]``), a method
+    eombench's."""
 
     if method in PEERS:
-        return [b for b in backends if b in PEERS[method].backends]
+        return list(dict.fromkeys([b for b in backends if b in PEERS[method].backends]
+                                  + (peer_backends or {}).get(method, [])))
     return [b for b in backends if b in BACKENDS]
 
 
