@@ -268,6 +268,7 @@ def test_a_broken_twin_fails(monkeypatch, defect, wrong):
 def test_the_docstring_example_runs_and_the_plugin_describes_itself():
     assert doctest.testmod(crba).failed == 0
     assert crba.Method().describe() == {"name": "crba", "title": crba.Method.title,
+                                        "backends": ["sympy", "symengine", "casadi"],
                                         "equations": ["10.8", "10.9", "10.10", "10.40"]}
 
 

@@ -115,8 +115,8 @@ def test_a_plugin_that_fails_to_import_is_unavailable_with_its_error(monkeypatch
     broken = entry("broken")
     assert (broken.available, broken.method, broken.origin) == (False, None, "entry point plugins.broken_plugin")
     assert broken.error == "ImportError: this plugin needs the package 'not_installed_cas'"
-    assert broken.describe() == {"name": "broken", "title": "", "equations": [], "origin": broken.origin,
-                                 "available": False, "error": broken.error}
+    assert broken.describe() == {"name": "broken", "title": "", "equations": [], "backends": [],
+                                 "origin": broken.origin, "available": False, "error": broken.error}
     assert "broken" not in registry.method_names()
     with pytest.raises(registry.UnknownMethodError, match="method 'broken' is unavailable: ImportError: this plugin"):
         registry.get_method("broken")
@@ -205,7 +205,8 @@ def test_form_times_the_formation_and_keeps_shared_subexpressions():
     formed = method.form(get_robot("planar_2r"))
     assert formed.seconds >= 0 and formed.method == "records"
     assert isinstance(method.kept, sp.Mul)      # 2*(q1 + q2), not 2*q1 + 2*q2
-    assert method.describe() == {"name": "records", "title": "", "equations": []}
+    assert method.describe() == {"name": "records", "title": "", "equations": [],
+                                 "backends": ["sympy", "symengine", "casadi"]}
 
 
 # ---------------------------------------------------------------------------

@@ -165,8 +165,10 @@ def _check_plan(units: int, unit: str, methods: list[str], backends: list[str], 
     if backends_text is not None:
         for backend in backends:
             if not any(backend in chosen for chosen in pairs.values()):
-                raise InputError(f"--backends {backend}: none of --methods {','.join(methods)} runs on it; "
-                                       f"add a method that does or leave {backend} out")
+                peers = "".join(f" ({m} runs on {', '.join(_runs_on(m))} only: its engine is added for it)"
+                                for m in methods if m in (peer_backends or {}))
+                raise InputError(f"--backends {backend}: none of --methods {','.join(methods)} runs on it{peers}; "
+                                 f"add a method that does or leave {backend} out")
     per_repeat = units * targets * sum(len(chosen) for chosen in pairs.values())
     if not per_repeat:
         raise InputError(f"no method of --methods {','.join(methods)} runs on --backends "

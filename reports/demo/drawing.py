@@ -238,8 +238,9 @@ class Drawing:
         """The path as a matplotlib animation (``FuncAnimation``, one frame per state of the path at the times ``t``):
         the links' bars and centres of mass, the base's pivots and the cut points, in the same view as the SVG;
         ``.to_jshtml()`` makes it a self-contained player for a notebook."""
-        import matplotlib.pyplot as plt  # 0.40 s (pyplot) and 0.01 s (animation) here: only for a notebook's motion
-        from matplotlib.animation import FuncAnimation
+        # pyplot 0.40 s and its animation 0.01 s to import here: only for a notebook's motion, not every demo
+        import matplotlib.pyplot as plt
+        from matplotlib.animation import FuncAnimation  # with pyplot, above
 
         span = np.maximum(self.high - self.low, 1e-9)
         fig, ax = plt.subplots(figsize=(5.0, 5.0 * min(max(span[1] / span[0], 0.4), 1.6)))
