@@ -21,7 +21,6 @@ the section of the report (:mod:`~eombench.reports.site`):
 
 from __future__ import annotations
 
-import html
 import math
 from pathlib import Path
 
@@ -35,8 +34,8 @@ from eombench.benchmarks.codegen.pinocchio_cpp import FUNCTIONS as PINOCCHIO_FUN
 from eombench.benchmarks.results.analysis import best_table, fit_growth, load_frame
 from eombench.benchmarks.results.load import ResultsError
 from eombench.benchmarks.results.schema import PINOCCHIO
-from eombench.reports import plots
-from eombench.reports.render import Figure, fmt, html_figure, html_table, md_table
+from eombench.reports import plots, render
+from eombench.reports.render import Figure, Heading, Items, Picture, Table, Text, anchor, fmt
 
 TITLE = "Evaluation: the cost of what was formed"
 C_BUILDS = ("O2", "O3-native")
@@ -47,7 +46,14 @@ COLUMNS = ("dof", "function", "build", "status", "error", "batch_us", "batch_sta
 NUMPY_TAU = "NumPy inverse_dynamics µs"
 OPS_TAU = "ops inverse_dynamics after CSE"
 COMPILE = "compile s (O3-native)"
-NUMERIC = {*FUNCTIONS, NUMPY_TAU, OPS_TAU, COMPILE, "DoF"}
+
+
+def us_column(function: str) -> str:
+    """The header of a function's column in a robot's table: its µs per state and, in brackets, × Pinocchio C++."""
+    return f"{function} µs (×)"
+
+
+NUMERIC = {*map(us_column, FUNCTIONS), NUMPY_TAU, OPS_TAU, COMPILE, "DoF"}
 BEST = " ★"
 TABLE_NOTE = ("µs per state over the batch, the faster C build, and (× its ratio to Pinocchio C++ of the same run; "
               f"below 1: the generated code is faster);{BEST}: the fastest generated row of the function; "
@@ -247,7 +253,8 @@ def _pinocchio_rows(g) -> list[dict]:
         row = {"method": "Pinocchio", "backend": label}
         for f in FUNCTIONS:
             us = p.batch_us.get(f)
-            row[f] = _timing(us, _number(us) / _number(cpp.batch_us.get(f)) if backend == "python" else math.nan)
+            row[us_column(f)] = _timing(us, _number(us) / _number(cpp.batch_us.get(f)) if backend == "python"
+                                        else math.nan)
         # the C++ program is built once per machine: its build time is recorded only by the run that built it
         row.update({NUMPY_TAU: "–", OPS_TAU: "–", COMPILE: fmt(_number(p.compile_s.max()))})
         rows.append(row)
@@ -280,7 +287,7 @@ def robot_table(g) -> list[dict]:
         by = c.set_index("function")
         row = {"method": method, "backend": backend}
         for f in FUNCTIONS:
-            row[f] = (_timing(by.batch_us[f], by.ratio[f]) + (BEST if by.batch_us[f] == fastest[f] else "")
+            row[us_column(f)] = (_timing(by.batch_us[f], by.ratio[f]) + (BEST if by.batch_us[f] == fastest[f] else "")
                       if f in by.index else "–")
         row.update({NUMPY_TAU: fmt(_number(numpy.get((method, backend)))),
                     OPS_TAU: fmt(_number(by.ops_after_cse.get("inverse_dynamics")), ",.0f"),
@@ -291,6 +298,8 @@ def robot_table(g) -> list[dict]:
     return _pinocchio_rows(g) + rows
 
 
+FASTEST_US, SLOWEST_US = "µs per state (× Pinocchio C++)", "its µs per state (×)"
+"""The glance table's times: a unit and the ratio in the header, never a bare unit."""
 GLANCE_NOTE = ("per robot and function, over every generated method and backend: the fastest row (its µs per state "
                "and × its ratio to Pinocchio C++ of the same run) and the method whose best backend is slowest "
                "there; below 1: faster than Pinocchio")
@@ -309,8 +318,8 @@ def glance_table(frame) -> list[dict]:
     Returns
     -------
     list of dict
-        One row per robot and function (``robot``, ``function``, ``fastest``, ``µs``, ``slowest method``,
-        ``its µs``, ``methods``).
+        One row per robot and function (``robot``, ``function``, ``fastest``, :data:`FASTEST_US`, ``slowest
+        method``, :data:`SLOWEST_US`, ``methods``).
     """
     best = best_table(_generated(frame))
     rows = []
@@ -326,9 +335,9 @@ def glance_table(frame) -> list[dict]:
             slowest = per_method.loc[per_method.batch_us.idxmax()]
             rows.append({"robot": robot, "function": function,
                          "fastest": f"{fastest.method} / {fastest.backend}",
-                         "µs": _timing(fastest.batch_us, fastest.ratio),
+                         FASTEST_US: _timing(fastest.batch_us, fastest.ratio),
                          "slowest method": f"{slowest.method} / {slowest.backend}",
-                         "its µs": _timing(slowest.batch_us, slowest.ratio),
+                         SLOWEST_US: _timing(slowest.batch_us, slowest.ratio),
                          "methods": fmt(len(per_method), "d")})
     return rows
 
@@ -530,53 +539,42 @@ def build(frame) -> dict | None:
     return section
 
 
-def _html_list(title: str, items: list[str]) -> str:
-    return f"<p>{html.escape(title)}:</p><ul>" + "".join(f"<li class='bad'>{html.escape(t)}</li>" for t in items) \
-        + "</ul>"
-
-
-def _md_list(title: str, items: list[str]) -> str:
-    return f"{title}:\n\n" + "".join(f"- {t}\n" for t in items)
-
-
 UNFINISHED = "Cells without timings"
 CHAINS_UNFINISHED = "Cells of the random chains without timings"
 
 
+def blocks(section: dict) -> list:
+    """The section of :func:`build` as the report's blocks (:mod:`~eombench.reports.render`), which every format
+    of the report writes (its figures rendered by the report)."""
+    out = [Heading(2, TITLE, "evaluation"), Text(section["intro"])]
+    if section["glance"]:
+        out += [Heading(3, "Cheapest and dearest to evaluate", "evaluation-glance"), Text(GLANCE_NOTE, "muted"),
+                Table(section["glance"], caption="Per robot and function: the fastest generated route and the "
+                      "method whose best backend is the slowest, µs per state (× Pinocchio C++)")]
+    for robot in section["robots"]:
+        out += [Heading(3, f"{robot['name']} ({robot['dof']} DoF)"), Text(TABLE_NOTE, "muted"),
+                Table(robot["table"], numeric=NUMERIC, id=anchor("evaluation", robot["name"]),
+                      caption=f"{robot['name']}: µs per state of the generated code (× Pinocchio C++)")]
+        if robot["unfinished"]:
+            out += [Text(UNFINISHED + ":"), Items(robot["unfinished"], "bad")]
+    out += [Picture(f) for f in section["figures"]]
+    if section["chains_unfinished"]:
+        out += [Text(CHAINS_UNFINISHED + ":"), Items(section["chains_unfinished"], "bad")]
+    out += [Heading(3, "Ratio to Pinocchio C++"), Text(RATIO_NOTE, "muted"),
+            Table(section["ratios"], numeric={"DoF"}, id="evaluation-ratios",
+                  caption="Ratio of the best C build to Pinocchio C++: τ (rnea) and M (crba)")]
+    return out
+
+
 def to_html(section: dict) -> str:
     """The section of :func:`build` as HTML (its figures rendered to PNG by the report)."""
-    parts = [f"<h2 id='evaluation'>{html.escape(TITLE)}</h2>", f"<p>{html.escape(section['intro'])}</p>"]
-    if section["glance"]:
-        parts.append("<h3>Cheapest and dearest to evaluate</h3>"
-                     f"<p class='muted'>{html.escape(GLANCE_NOTE)}</p>" + html_table(section["glance"]))
-    for robot in section["robots"]:
-        parts.append(f"<h3>{html.escape(robot['name'])} ({robot['dof']} DoF)</h3>"
-                     f"<p class='muted'>{html.escape(TABLE_NOTE)}</p>" + html_table(robot["table"], numeric=NUMERIC))
-        if robot["unfinished"]:
-            parts.append(_html_list(UNFINISHED, robot["unfinished"]))
-    parts += [f"<h3>{html.escape(f.title)}</h3>" + html_figure(f) for f in section["figures"]]
-    if section["chains_unfinished"]:
-        parts.append(_html_list(CHAINS_UNFINISHED, section["chains_unfinished"]))
-    parts.append("<h3>Ratio to Pinocchio C++</h3>"
-                 f"<p class='muted'>{html.escape(RATIO_NOTE)}</p>" + html_table(section["ratios"], numeric={"DoF"}))
-    return "\n".join(parts)
+    return render.to_html(blocks(section))
 
 
 def to_markdown(section: dict) -> str:
     """The section of :func:`build` as Markdown, its figures in ``figures/`` beside ``report.md``."""
-    parts = [f"## {TITLE}\n\n{section['intro']}\n"]
-    if section["glance"]:
-        parts.append(f"### Cheapest and dearest to evaluate\n\n{GLANCE_NOTE}.\n\n" + md_table(section["glance"]))
-    for robot in section["robots"]:
-        parts.append(f"### {robot['name']} ({robot['dof']} DoF)\n\n{TABLE_NOTE}.\n\n" + md_table(robot["table"]))
-        if robot["unfinished"]:
-            parts.append(_md_list(UNFINISHED, robot["unfinished"]))
-    parts += [f"![{f.title}](figures/{f.name}.png)\n" for f in section["figures"]]
-    if section["chains_unfinished"]:
-        parts.append(_md_list(CHAINS_UNFINISHED, section["chains_unfinished"]))
-    parts.append(f"### Ratio to Pinocchio C++\n\n{RATIO_NOTE}.\n\n" + md_table(section["ratios"]))
-    return "\n".join(parts)
+    return render.to_markdown(blocks(section))
 
 
-__all__ = ["TITLE", "against_n", "build", "cells", "glance_table", "intro", "load", "ratio_table",
+__all__ = ["TITLE", "against_n", "blocks", "build", "cells", "glance_table", "intro", "load", "ratio_table",
            "robot_table", "robot_times", "to_html", "to_markdown"]

@@ -175,9 +175,9 @@ def test_load_and_report_are_the_stores_and_the_verbs_report(tmp_path):
 
 
 def readme_example() -> str:
-    """The Python block of the README's section "Python API", as written."""
+    """The Python block of the README's section "From Python", as written."""
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    section = text[text.index("## Python API"):]
+    section = text[text.index("### From Python"):]
     return re.search(r"```python\n(.*?)```", section, re.S).group(1)
 
 
