@@ -36,7 +36,7 @@ from functools import cached_property
 from typing import Any
 
 from eombench.methods.algebra import Backend
-from eombench.methods.backends import get_backend
+from eombench.methods.backends import BACKENDS, get_backend
 from eombench.methods.kinematics import Coordinates
 from eombench.methods.steps import Step
 from eombench.robots.model import Robot
@@ -138,6 +138,9 @@ class FormationMethod(abc.ABC):
     own_routes: tuple[str, ...] = ()
     """The targets whose terms the method forms by a route of its own rather than the harness's read-off of its
     equations (``"mhg"``: ``M``, ``h``, ``g`` in :attr:`Formed.mhg`), by :meth:`_form_for` or in :meth:`_form`."""
+    backends: tuple[str, ...] = tuple(BACKENDS)
+    """The backends it forms on: every one (a method is written against :mod:`~eombench.methods.algebra`); a peer
+    names its tool's own."""
     handout_order: float | None = None
     """Where the teaching page (``eombench demo``) puts the method by default, in the handout's order (the
     general laws 1, d'Alembert 2, Lagrange 3, Newton–Euler 4); ``None``: shown only when asked for
@@ -182,7 +185,7 @@ class FormationMethod(abc.ABC):
 
     def describe(self) -> dict:
         return {"name": self.name, "title": self.title, "equations": list(self.equations),
-                "own_routes": list(self.own_routes)}
+                "own_routes": list(self.own_routes), "backends": list(self.backends)}
 
     def __repr__(self) -> str:
         return f"<method {self.name}: {self.title}>"

@@ -42,7 +42,7 @@ class MethodEntry:
 
     def describe(self) -> dict:
         base = self.method.describe() if self.method else {"name": self.name, "title": "", "equations": [],
-                                                            "own_routes": []}
+                                                            "own_routes": [], "backends": []}
         return {**base, "origin": self.origin, "available": self.available, "error": self.error}
 
 

@@ -30,7 +30,7 @@ from eombench.benchmarks.runner.protocol import DEFAULT_CHECK_TIMEOUT
 from eombench.errors import InputError
 from eombench.methods.backends import BACKENDS
 from eombench.methods.registry import method_names
-from eombench.robots.catalogue import get_robot
+from eombench.robots.catalogue import get_robot, robot_files_header, short_names
 from eombench.robots.chains import MAX_CHAIN_DOF
 
 DEFAULT_OUT = "results"
@@ -135,11 +135,27 @@ def _runs_on(method: str) -> list[str]:
     return list(PEERS[method].backends) if method in PEERS else list(BACKENDS)
 
 
+def _peer_engines(methods: list[str], backends: list[str], methods_text: str | None) -> tuple[dict, list[str]]:
+    """The engine of each peer named in ``--methods`` that none of ``backends`` is (a user who names a peer wants it
+    run, and it runs on its own engine only) — ``{peer: [engine]}``, for that peer alone, not for the methods — and
+    one sentence per engine so added."""
+    if methods_text is None:
+        return {}, []
+    added, notes = {}, []
+    for method in methods:
+        if method in PEERS and not any(b in _runs_on(method) for b in backends):
+            engine = _runs_on(method)[0]
+            added[method] = [engine]
+            notes.append(f"--backends: added {engine} for the peer {method}, which runs on it only")
+    return added, notes
+
+
 def _check_plan(units: int, unit: str, methods: list[str], backends: list[str], repeat: int,
-                methods_text: str | None, backends_text: str | None, targets: int = 1) -> None:
+                methods_text: str | None, backends_text: str | None, targets: int = 1,
+                peer_backends: dict | None = None) -> None:
     """The plan has cells, each named method a backend to run on, each named backend a method, and not
     more than :data:`MAX_CELLS` cells; checked from the counts alone, before the plan is built."""
-    pairs = {m: [b for b in backends if b in _runs_on(m)] for m in methods}
+    pairs = {m: [b for b in backends if b in _runs_on(m)] + (peer_backends or {}).get(m, []) for m in methods}
     if methods_text is not None:
         for method, chosen in pairs.items():
             if not chosen:
@@ -149,8 +165,10 @@ def _check_plan(units: int, unit: str, methods: list[str], backends: list[str], 
     if backends_text is not None:
         for backend in backends:
             if not any(backend in chosen for chosen in pairs.values()):
-                raise InputError(f"--backends {backend}: none of --methods {','.join(methods)} runs on it; "
-                                       f"add a method that does or leave {backend} out")
+                peers = "".join(f" ({m} runs on {', '.join(_runs_on(m))} only: its engine is added for it)"
+                                for m in methods if m in (peer_backends or {}))
+                raise InputError(f"--backends {backend}: none of --methods {','.join(methods)} runs on it{peers}; "
+                                 f"add a method that does or leave {backend} out")
     per_repeat = units * targets * sum(len(chosen) for chosen in pairs.values())
     if not per_repeat:
         raise InputError(f"no method of --methods {','.join(methods)} runs on --backends "
@@ -197,9 +215,11 @@ class _Executor:
 
 
 class _Progress:
-    """Rich progress on stderr: cells done / total, the running cells, elapsed time."""
+    """Rich progress on stderr: cells done / total, the running cells, elapsed time; a robot file by its name
+    (``names``: :func:`~eombench.robots.catalogue.short_names`)."""
 
-    def __init__(self, quiet: bool):
+    def __init__(self, quiet: bool, names: dict[str, str] | None = None):
+        self.names = names or {}
         self.console = Console(stderr=True)
         self.quiet = quiet or not self.console.is_terminal
         self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
@@ -215,12 +235,17 @@ class _Progress:
     def __exit__(self, *exc):
         self.progress.__exit__(*exc)
 
+    def _label(self, cell) -> str:
+        return f"{self.names.get(cell.robot, cell.robot)} · {cell.method} · {cell.backend} · #{cell.repetition} · " \
+               f"{cell.target}"
+
     def _describe(self) -> str:
         return "running " + "; ".join(self.running) if self.running else "waiting"
 
     def __call__(self, event: str, info: dict) -> None:
         if event == "start":
-            self.task = self.progress.add_task("starting", total=info["total"], completed=info["already"])
+            self.task = self.progress.add_task("starting", total=info["total"],
+                                               completed=info["already"] + info.get("refused", 0))
             for text in info.get("repaired", ()):
                 self._line(text)
             if info["already"]:
@@ -230,7 +255,8 @@ class _Progress:
                            "differs) and run again")
         elif event == "reference":
             r = info["result"]
-            text = f"reference ({reference_name(info['target'])}) for {info['robot']}: {r.get('status')}"
+            text = (f"reference ({reference_name(info['target'])}) for {self.names.get(info['robot'], info['robot'])}: "
+                    f"{r.get('status')}")
             if r.get("status") == "ok":
                 differences = reference_differences(r)
                 text += "; largest relative difference from " + ", ".join(
@@ -240,15 +266,15 @@ class _Progress:
                 text += f" ({r.get('error')})"
             self._line(text)
         elif event == "started":
-            self.running.append(info["cell"].label())
+            self.running.append(self._label(info["cell"]))
             self.progress.update(self.task, description=self._describe())
         elif event == "finished":
-            label = info["cell"].label()
+            label = self._label(info["cell"])
             if label in self.running:
                 self.running.remove(label)
             row = info["row"]
             if self.task is None:                # rows written before the run starts (refused, or after a kill)
-                return                           # are counted in its "already"
+                return                           # are counted in its "already" and "refused"
             self.progress.update(self.task, advance=1, description=self._describe())
             if self.quiet:
                 seconds = row.get("canonical_s") if row.get("canonical_s") is not None else row.get("equations_s")
@@ -257,8 +283,11 @@ class _Progress:
                     extra += f"; check {row.get('check_status')} {row['check_s']:.3g} s"
                 self._line(f"[{time.perf_counter() - self.start:7.1f} s] {label}: {row['status']} {extra}")
 
-    def _line(self, text: str) -> None:
+    def line(self, text: str) -> None:
+        """One line on stderr, above the live display."""
         self.console.print(escape(text), highlight=False)
+
+    _line = line
 
 
 def _check_and_run(make_plan, units, unit: str, methods: str | None, backends: str | None, repeat: int,
@@ -272,20 +301,25 @@ def _check_and_run(make_plan, units, unit: str, methods: str | None, backends: s
     folder = writable_folder(out, store=STORE_FILE)
     _dask_address(dask)
     method_list, backend_list = _methods(methods), _backends(backends)
+    peer_backends, notes = _peer_engines(method_list, backend_list, methods)
     unit_list = units()
-    _check_plan(len(unit_list), unit, method_list, backend_list, repeat, methods, backends, len(target))
+    _check_plan(len(unit_list), unit, method_list, backend_list, repeat, methods, backends, len(target),
+                peer_backends)
     executor = _Executor(jobs, dask)             # an unreachable --dask is refused here
     try:
         make_folder(folder)                      # the last check, before the plan
-        plan = make_plan(unit_list, method_list, backend_list, repeat, target, **limits)
-        return _run(plan, out, executor, quiet)
+        plan = make_plan(unit_list, method_list, backend_list, repeat, target, peer_backends=peer_backends, **limits)
+        return (*_run(plan, out, executor, quiet, notes), notes)
     finally:
         executor.close()
 
 
-def _run(plan, out: str, executor: _Executor, quiet: bool):
+def _run(plan, out: str, executor: _Executor, quiet: bool, notes: list[str] = ()):
+    names = short_names(plan.robots)
     with Store(out) as store:
-        with _Progress(quiet) as progress:
+        with _Progress(quiet, names) as progress:
+            for line in robot_files_header(plan.robots, names) + list(notes):
+                progress.line(line)
             written = Runner(plan, store, executor.executor, executor.jobs, progress).run()
         frame = load(store.path)
 
@@ -340,7 +374,9 @@ _TARGET_COLUMNS = {"canonical": ("a, Γ, Q s", "ops a,Γ,Q", "ops a,Γ,Q CSE"),
 
 
 def print_bench_summary(table, console, store_path) -> None:
-    for (robot, target), g in table.groupby(["robot", "target"], sort=False):
+    names = short_names(table["robot"]) if len(table) else {}
+    for (spec, target), g in table.groupby(["robot", "target"], sort=False):
+        robot = names.get(spec, spec)                 # a robot file by its name (the run's header gave its path)
         constrained = "mobility" in g and g.mobility.notna().any()
         what = TITLES.get(target, target) + (
             f" with the multipliers of (10.40), mobility {int(g.mobility.dropna().iloc[0])}" if constrained else "")
@@ -386,7 +422,7 @@ def print_bench_summary(table, console, store_path) -> None:
             console.print(f"{robot} · {target}: eombench's fastest {TERMS[target]}: {best.method} on {best.backend}, "
                           f"{best.seconds:.3g} s; slowest {slowest.method} on {slowest.backend}, "
                           f"{slowest.seconds:.3g} s")
-        for _, c in peer_comparison(table[(table.robot == robot) & (table.target == target)]).iterrows():
+        for _, c in peer_comparison(table[(table.robot == spec) & (table.target == target)]).iterrows():
             if c.status in REFUSED:
                 continue
             if c.status != "ok" or not math.isfinite(c.ratio):
@@ -493,16 +529,18 @@ def _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask=None):
         raise InputError(f"--tol must be a finite non-negative number, got {tol:g}")
 
 
-def _finish(frame, written, json_output, printer, strict_peers: bool = False):
+def _finish(frame, written, json_output, printer, strict_peers: bool = False, notes: list[str] = ()):
     failures, peer_failures = _failures(written, strict_peers)
     if json_output:
         print_json({"rows": len(frame), "failures": failures, "peer_failures": peer_failures,
-                    "summary": printer(None)})
+                    "notes": list(notes), "summary": printer(None)})
     else:
         console = stdout_console()
         if not console.is_terminal:
             console = Console(highlight=False, width=170)     # tables in files and pipes are not cut at 80
         printer(console)
+        for note in notes:
+            console.print(escape(note))
         for f in peer_failures:
             console.print(f"[yellow]peer (not counted; --strict-peers counts it): {escape(f)}[/yellow]")
         for f in failures:
@@ -542,10 +580,10 @@ def bench_command(
     """
 
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)
-    frame, written, path = _check_and_run(bench_plan, lambda: _robots(robots), "robot", methods, backends, repeat,
-                                          target, out, jobs, dask, quiet or json_output, timeout=timeout,
-                                          check_timeout=check_timeout, memory_mb=memory, tol=tol, force=force,
-                                          floor=floor)
+    frame, written, path, notes = _check_and_run(bench_plan, lambda: _robots(robots), "robot", methods, backends,
+                                                 repeat, target, out, jobs, dask, quiet or json_output,
+                                                 timeout=timeout, check_timeout=check_timeout, memory_mb=memory,
+                                                 tol=tol, force=force, floor=floor)
     table = summary(frame)
 
     def printer(console):
@@ -553,7 +591,7 @@ def bench_command(
             return table.to_dict(orient="records")
         print_bench_summary(table, console, path)
 
-    _finish(frame, written, json_output, printer, strict_peers)
+    _finish(frame, written, json_output, printer, strict_peers, notes)
 
 
 def scale_command(
@@ -588,10 +626,10 @@ def scale_command(
 
     sizes = parse_sizes(n, MAX_CHAIN_DOF, family)  # refused before any cell or reference is formed
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)
-    frame, written, path = _check_and_run(functools.partial(scale_plan, family), lambda: sizes, "size", methods,
-                                          backends, repeat, target, out, jobs, dask, quiet or json_output,
-                                          timeout=timeout, check_timeout=check_timeout, memory_mb=memory, tol=tol,
-                                          force=force, floor=floor)
+    frame, written, path, notes = _check_and_run(functools.partial(scale_plan, family), lambda: sizes, "size",
+                                                 methods, backends, repeat, target, out, jobs, dask,
+                                                 quiet or json_output, timeout=timeout, check_timeout=check_timeout,
+                                                 memory_mb=memory, tol=tol, force=force, floor=floor)
     table = scale_summary(frame)
 
     def printer(console):
@@ -599,4 +637,4 @@ def scale_command(
             return table.to_dict(orient="records")
         print_scale_summary(table, console, path, 3)
 
-    _finish(frame, written, json_output, printer, strict_peers)
+    _finish(frame, written, json_output, printer, strict_peers, notes)

@@ -29,6 +29,7 @@ from eombench.errors import InputError
 from eombench.methods.algebra import Backend, BackendLimitation
 from eombench.methods.backends import BACKENDS
 from eombench.methods.registry import UnknownMethodError, get_method, method_entries, method_names
+from eombench.robots.catalogue import robot_file, robot_files_header, short_name
 
 # ---------------------------------------------------------------------------
 # eombench methods
@@ -36,11 +37,12 @@ from eombench.methods.registry import UnknownMethodError, get_method, method_ent
 
 
 def peer_entries() -> list[dict]:
-    """The peers as `eombench methods` lists them: name, title, backends, terms, available or why not."""
+    """The peers as `eombench methods` lists them: name, title, backends, terms, installed or why not (found without
+    importing the tools: :meth:`~eombench.benchmarks.peers.base.Peer.not_installed`)."""
 
     rows = []
     for name, cls in PEERS.items():
-        reason = cls.unavailable()
+        reason = cls.not_installed()
         rows.append({"name": name, "title": cls.title, "kind": "peer", "backends": list(cls.backends),
                      "targets": [t for t in TARGETS if t in cls.routes],
                      "terms": "; ".join(f"{t}: {TERMS[t]}" for t in TARGETS if t in cls.routes),
@@ -50,28 +52,33 @@ def peer_entries() -> list[dict]:
 
 
 def methods_command(json_output: JsonOption = False) -> None:
-    """List the derivation methods and the peers: name, title, the handout's equations or the peer's terms,
-    available or not (and why)."""
+    """List the derivation methods and the peers: name, title, the backends each runs on, the handout's equations
+    or the peer's terms, available or not (and why).
+
+    A peer is "installed" when its tool's package is found; the tool itself is imported only when a cell runs it
+    (a tool that then fails to import is a row 'unavailable' with the reason).
+    """
     rows = [{**e.describe(), "kind": "method"} for e in method_entries()]
     peers = peer_entries()
     if json_output:
         print_json(rows + peers)
         return
     table = Table(title="Derivation methods (each forms (10.9) its own way)")
-    for column in ("name", "title", "equations", "available"):
+    for column in ("name", "title", "equations", "backends", "available"):
         table.add_column(column)
     for r in rows:
-        table.add_row(r["name"], r["title"], ", ".join(r["equations"]),
+        table.add_row(r["name"], r["title"], ", ".join(r["equations"]), ", ".join(r["backends"]),
                       "yes" if r["available"] else f"no: {r['error']}")
     stdout_console().print(table)
     table = Table(title="Peers (the tools in use today, each by its experts' route; their results go through the "
-                        "same check)", caption="*: a common route that is a trap, run only when named in --methods")
-    for column in ("name", "title", "backend", "targets: the tool's calls", "available"):
+                        "same check)", caption="*: a common route that is a trap, run only when named in --methods; "
+                                               "installed: the tool's package is found (imported when a cell runs it)")
+    for column in ("name", "title", "backend", "targets: the tool's calls", "installed"):
         table.add_column(column)
     for r in peers:
         table.add_row(r["name"] + ("" if r["default"] else " *"), r["title"], ", ".join(r["backends"]),
                       "\n".join(f"{t}: {call}" for t, call in r["routes"].items()),
-                      "yes" if r["available"] else f"[yellow]unavailable[/yellow]: {r['error']}")
+                      "yes" if r["available"] else f"[yellow]no[/yellow]: {r['error']}")
     stdout_console().print(table)
 
 
@@ -92,7 +99,9 @@ def derive_command(
 ) -> None:
     """Print the form (10.9) a method formed: a, the non-zero Christoffel symbols Γ, and Q.
 
-    Entries are 0-based: a[α,γ], Γ[α,β,γ] (symmetrized in α, β), Q[γ].
+    Entries are numbered from 1, as in the handout: a_αγ, Γ_αβ,γ (symmetrized in α, β; an entry with α ≠ β is
+    printed under both its names, Γ_12,1 = Γ_21,1, so that summing the printed entries gives the terms of (10.9)),
+    Q_γ. JSON: the same labels (each Γ under both names) and "index_base": 1.
     """
 
     if output_format not in ("text", "latex", "json"):
@@ -115,7 +124,9 @@ def derive_command(
         form = canonical_form(formed, simplify=simplify)
     except BackendLimitation as error:
         raise InputError(f"--simplify: {error}; use --no-simplify or --backend sympy") from None
-    typer.echo(render(form, output_format, title=f"{chosen.title} on {model.name}"))
+    file = robot_file(robot)
+    title = f"{chosen.title} on {short_name(robot)}" + (f" ({file})" if file else "")    # the path once, in the header
+    typer.echo(render(form, output_format, title=title))
 
 
 # ---------------------------------------------------------------------------
@@ -160,10 +171,13 @@ def verify_command(
         report = verify(model, names, states=states, exact_states=exact_states, seed=seed, tol=tol, timeout=timeout)
         print_json(report)
     else:
+        name = short_name(robot)
+        for line in robot_files_header([robot], {robot: name}):
+            console.print(escape(line))
         with console.status("") as status:
             report = verify(model, names, states=states, exact_states=exact_states, seed=seed, tol=tol,
-                            timeout=timeout, progress=lambda text: status.update(f"{model.name}: {text}"))
-        _print_verify(report)
+                            timeout=timeout, progress=lambda text: status.update(f"{name}: {text}"))
+        _print_verify(report, name)
     problems = failures(report)
     if problems:
         for p in problems:
@@ -171,9 +185,9 @@ def verify_command(
         raise typer.Exit(1)
 
 
-def _print_verify(report: dict) -> None:
+def _print_verify(report: dict, name: str) -> None:
     console = stdout_console()
-    t = Table(title=f"Methods on {report['robot']} ({report['dof']} DoF, sympy)")
+    t = Table(title=f"Methods on {escape(name)} ({report['dof']} DoF, sympy)")
     for column in ("method", "status", "form (s)", "checks"):
         t.add_column(column)
     for m in report["methods"]:
@@ -182,7 +196,8 @@ def _print_verify(report: dict) -> None:
         t.add_row(m["name"], m["status"], f"{m['formation_s']:.2f}" if m["status"] == "ok" else "-",
                   f"{passed}/{len(mine)} pass")
     console.print(t)
-    console.print(escape(report["base"]))
+    if report["base"]:
+        console.print(escape(report["base"]))
     if report["pairs"]:
         t = Table(title=f"Agreement between methods (exact, {report['exact_states']} rational states)")
         for column in ("a", "b", "a, Γ, Q"):

@@ -7,14 +7,12 @@ from typing import Annotated
 import typer
 
 from eombench.benchmarks.cli.common import make_folder, method_list, stdout_console, writable_folder
-from eombench.benchmarks.results.load import load_results
-from eombench.benchmarks.results.schema import EVALUATION_KEY as KEY
-from eombench.benchmarks.results.store import read_records
+from eombench.benchmarks.results.load import results_to_report
 from eombench.errors import InputError
 from eombench.methods.registry import UnknownMethodError, get_method
 from eombench.reports import demo, explain
 from eombench.reports.site import FORMATS, write_report
-from eombench.robots.catalogue import get_robot, robot_names
+from eombench.robots.catalogue import get_robot, robot_file, robot_names
 from eombench.robots.model import ModelError
 from eombench.robots.parametric import MAX_DOF
 
@@ -33,22 +31,22 @@ def report_command(
                                                             "evaluation.jsonl); default: results")] = None,
     out: Annotated[str, typer.Option("--out", metavar="DIR", help="Folder for the report.")] = "report",
     formats: Annotated[str, typer.Option("--format", metavar="LIST",
-                                         help="Some of html, md, pdf (pdf: the figures).")] = "html,md",
+                                         help="Some of html, md, tex, pdf: index.html, report.md (with figures/), "
+                                              "report.tex (booktabs tables, the findings itemized; a standalone "
+                                              "document), report.pdf (A4 landscape).")] = "html,md",
 ) -> None:
-    """Write a comparison report of benchmark stores: a static site (index.html, opens from disk), Markdown, PDF.
+    """Write a comparison report of benchmark stores, opening with its findings: a static site (index.html, opens
+    from disk), Markdown, LaTeX and PDF for papers.
 
-    Several stores are merged; the newest row of each cell is shown and the older ones are listed. A line of a
-    store that is not valid JSON is reported and skipped.
+    The findings are computed from the rows, each with its figure and the tables it rests on. Several stores are
+    merged; the newest row of each cell is shown and the older ones are listed. A line of a store that is not
+    valid JSON is reported and skipped.
     """
 
     chosen = _formats(formats)
     folder = writable_folder(out)
     stores = list(dict.fromkeys(stores or ["results"]))
-    frame = load_results(stores)
-    evaluated = [_evaluation_rows(path) for path in frame.attrs.get("evaluation", [])]
-    if frame.empty and not any(evaluated):
-        raise InputError(f"{', '.join(stores)}: no results to report (the evaluation store is empty); run "
-                               "'eombench evaluate' (or 'bench', 'scale') into it first")
+    frame = results_to_report(stores)
     for problem in frame.attrs.get("problems", []):
         typer.echo(f"eombench: warning: {problem}", err=True)
     make_folder(folder)
@@ -56,21 +54,6 @@ def report_command(
     console = stdout_console()
     for kind, path in written.items():
         console.print(f"{kind}: {path}")
-
-
-def _evaluation_rows(path: str) -> bool:
-    """Whether the ``evaluation.jsonl`` at ``path`` has a row; one with lines but none of them a row of
-    ``eombench evaluate`` is refused (one line) before the report is built."""
-
-    rows, skipped = read_records(path)              # one sentence per line that is not a JSON row
-    if any(all(k in row for k in KEY) for row in rows):
-        return True
-    lines = len(rows) + len(skipped)
-    if lines:
-        raise InputError(f"{path}: none of its {lines} lines is a row of 'eombench evaluate' (with "
-                               f"{', '.join(KEY)}); give the folder of an evaluate run, or run 'eombench evaluate' "
-                               "into it again")
-    return False
 
 
 def _teaching_robot(spec: str):
@@ -114,7 +97,8 @@ def explain_command(
 
 def demo_command(
     robot: Annotated[str, typer.Option("--robot", metavar="ROBOT", help="A robot with at most 3 DoF.")] = "planar_2r",
-    out: Annotated[str, typer.Option("--out", metavar="DIR", help="Folder for demo.html, demo.md, demo.tex.")]
+    out: Annotated[str, typer.Option("--out", metavar="DIR", help="Folder for demo.html, demo.md, demo.tex, "
+                                                                  "demo.ipynb.")]
     = "demo",
     methods: Annotated[str | None, typer.Option(
         "--methods", metavar="LIST", show_default=False,
@@ -126,7 +110,8 @@ def demo_command(
     and any installed method that declares its place), checks that they reduce to the same (10.9) (symbolically,
     and exactly with
     'verify'), compares it with Pinocchio, MuJoCo and PyBullet at a sample state, writes DIR/demo.html (MathML),
-    DIR/demo.md and DIR/demo.tex, and prints a short summary. Exit 1 if a check fails.
+    DIR/demo.md, DIR/demo.tex and DIR/demo.ipynb (the same derivation made live through eombench's Python API, for
+    Jupyter; needs the notebook extra), and prints a short summary. Exit 1 if a check fails.
     """
 
     model = _teaching_robot(robot)
@@ -138,6 +123,13 @@ def demo_command(
     make_folder(folder)                      # the last check, before the derivations
     result = demo.build(model, chosen)
     written = demo.write_demo(result, folder)
+    file = robot_file(robot)                 # the notebook runs in DIR: a robot file by its absolute path
+    try:
+        written["notebook"] = demo.write_notebook(str(file) if file else robot, model.name, chosen,
+                                                  {m: get_method(m).title for m in chosen}, bool(model.constraints),
+                                                  folder)
+    except demo.NotebookUnavailable as error:
+        typer.echo(f"eombench: warning: {error}", err=True)
     typer.echo(demo.summary_text(result))
     typer.echo("")
     for kind, path in written.items():
