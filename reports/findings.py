@@ -60,8 +60,8 @@ class Finding:
     Attributes
     ----------
     kind : str
-        Which function of this module found it (``fastest``, ``smallest``, ``growth``, ``published``, ``peer``,
-        ``evaluation``, ``equivalence``).
+        Which function of this module found it (``fastest``, ``smallest``, ``floor``, ``growth``, ``published``,
+        ``peer``, ``evaluation``, ``equivalence``).
     text : str
         The sentence(s), plain text in the handout's notation, with the numbers.
     rows : list of (str, str)
@@ -252,6 +252,55 @@ def smallest(table, draw: bool = True) -> list[Finding]:
         figure = (Figure(f"finding_smallest_{target}", f"Operations of {TERMS[target]} after CSE of every route, "
                          "per robot", plots.routes_by_robot(table, target, column, robots)) if draw else None)
         out.append(Finding("smallest", text, rows, figure))
+    return out
+
+
+def floors(table, draw: bool = True) -> list[Finding]:
+    """Per target: each route's time over its floor (``floor_s``: the backend building the row's final expressions
+    once), the median over the catalogue robots — which of eombench's methods spends least beyond its own output
+    and which most, on each backend that has two or more.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        :func:`~eombench.benchmarks.results.analysis.summary` of the current rows (with ``floor_ratio``).
+    draw : bool
+        Whether to draw the figure (each route's time over floor, per robot).
+
+    Returns
+    -------
+    list of Finding
+        One per target whose rows carry floors.
+    """
+    out = []
+    if "floor_ratio" not in table:
+        return out
+    for target in TARGETS:
+        g = table[(table.target == target) & (table.status == "ok") & table.floor_ratio.notna() & ~table.peer
+                  & ~table.robot.map(_is_chain)]
+        if not len(g):
+            continue
+        clauses = []
+        for backend, b in g.groupby("backend", sort=True):
+            per_method = b.groupby("method").floor_ratio.median().sort_values(kind="stable")
+            if len(per_method) < 2:
+                continue
+            low, high = per_method.index[0], per_method.index[-1]
+            clauses.append(f"on {backend}, {low} at {per_method.iloc[0]:.2g}× its floor and {high} at "
+                           f"{per_method.iloc[-1]:.2g}× (median of {len(per_method)} methods "
+                           f"{per_method.median():.2g}×)")
+        if not clauses:
+            continue
+        robots = [r for r in _robots_in_order(table) if r in set(g.robot)]
+        below = (". Below 1, the backend built part of the output below Python (CasADi's derivatives, sympy's cache)"
+                 if (g.floor_ratio < 1).any() else "")
+        text = (f"Work beyond the output, {TARGET_WORDS[target]}: each row's time over its floor (its backend building "
+                "the row's final expressions once, node by node after CSE), the median over "
+                f"{_count(len(robots), 'robot')}: " + "; ".join(clauses) + below + ".")
+        rows = [(anchor(robot, target), _label(robot, target)) for robot in robots]
+        figure = (Figure(f"finding_floor_{target}", f"Time over floor of {TERMS[target]} of every route, per robot",
+                         plots.routes_by_robot(table[~table.peer], target, "floor_ratio", robots)) if draw else None)
+        out.append(Finding("floor", text, rows, figure))
     return out
 
 
@@ -607,7 +656,7 @@ def equivalence(now, draw: bool = True) -> list[Finding]:
     return out
 
 
-KINDS = (fastest, smallest, growth, published, peers, generated_code, equivalence)
+KINDS = (fastest, smallest, floors, growth, published, peers, generated_code, equivalence)
 """The functions of the findings, in the order of the list."""
 
 
@@ -631,7 +680,8 @@ def compute(frame, measured=None, draw: bool = True) -> list[Finding]:
     table = summary(now) if len(now) else None
     found: list[Finding] = []
     if table is not None and len(table):
-        found += fastest(table, draw) + smallest(table, draw) + growth(now, draw) + published(now, draw)
+        found += fastest(table, draw) + smallest(table, draw) + floors(table, draw) + growth(now, draw)
+        found += published(now, draw)
         found += peers(table, draw)
     found += generated_code(measured, draw)
     if len(now):
@@ -641,5 +691,5 @@ def compute(frame, measured=None, draw: bool = True) -> list[Finding]:
     return found
 
 
-__all__ = ["Finding", "compute", "equivalence", "fastest", "generated_code", "glance", "growth", "growth_anchor",
-           "peers", "published", "smallest"]
+__all__ = ["Finding", "compute", "equivalence", "fastest", "floors", "generated_code", "glance", "growth",
+           "growth_anchor", "peers", "published", "smallest"]

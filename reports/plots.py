@@ -408,7 +408,7 @@ def routes_by_robot(table, target: str, column: str, robots: list[str]):
     target : str
         The target whose rows are drawn.
     column : str
-        The summary's column to draw (``seconds``, ``ops_after_cse``, ``ops_equations_after_cse``).
+        The summary's column to draw (``seconds``, ``floor_ratio``, ``ops_after_cse``, ``ops_equations_after_cse``).
     robots : list of str
         The robots, top to bottom.
     """
@@ -446,6 +446,7 @@ def routes_by_robot(table, target: str, column: str, robots: list[str]):
         ax.scatter([], [], color="tab:orange", marker="D", label="a peer")
     ax.scatter([], [], s=150, facecolors="none", edgecolors="black", label="the least of the robot")
     what = (f"formation time of {TERMS[target]} (s, median), log scale" if column == "seconds"
+            else f"formation time over floor of {TERMS[target]} (×, median), log scale" if column == "floor_ratio"
             else f"operations of {TERMS[target]} after CSE, log scale")
     ax.set_xlabel(what, fontsize=8)
     ax.set_title(f"{TERMS[target]}: every route on each robot", fontsize=10)

@@ -98,16 +98,17 @@ def _runs(frame) -> list[dict]:
     return out
 
 
-MEDIAN, SPREAD, EQUATIONS = "median (s)", "min–max (s)", "equations (s)"
+MEDIAN, SPREAD, EQUATIONS, FLOOR = "median (s)", "min–max (s)", "equations (s)", "÷ floor (×)"
 OPS_BEFORE, OPS_AFTER, TAU_OPS = "ops before CSE", "ops after CSE", "ops of τ after CSE"
 VS_ENGINES = "largest difference from the engines"
-SUMMARY_COLUMNS = ("method", "backend", "formed", "status", "runs", MEDIAN, SPREAD, EQUATIONS, OPS_BEFORE, OPS_AFTER,
-                   TAU_OPS, "check", "equivalent", VS_ENGINES, "note")
+SUMMARY_COLUMNS = ("method", "backend", "formed", "status", "runs", MEDIAN, SPREAD, EQUATIONS, FLOOR, OPS_BEFORE,
+                   OPS_AFTER, TAU_OPS, "check", "equivalent", VS_ENGINES, "note")
 """The columns of a robot's table of one target: ``median (s)`` is the time of the target's terms
 (``a, Γ, Q``; ``M, h, g``; ``τ``), the operations before and after CSE are of those terms (``–`` for ``tau``: see
-``ops of τ after CSE``), ``equations (s)`` the time of the equations alone.  A column empty in every row is left
-out (:func:`~eombench.reports.render.shown_columns`), and so is ``formed`` where every row formed the target's
-terms (the heading says which)."""
+``ops of τ after CSE``), ``equations (s)`` the time of the equations alone, ``÷ floor (×)`` the median of each
+repetition's time over its floor (``floor_s``: the backend building the row's final expressions once).  A column
+empty in every row is left out (:func:`~eombench.reports.render.shown_columns`), and so is ``formed`` where every
+row formed the target's terms (the heading says which)."""
 
 
 def _cell_status(row) -> str:
@@ -168,6 +169,8 @@ def _robot_table(g) -> list[dict]:
             MEDIAN: fmt(ok._seconds.median()) if ok._seconds.notna().any() else "–",
             SPREAD: (f"{fmt(ok._seconds.min())}–{fmt(ok._seconds.max())}" if len(ok) > 1 else "–"),
             EQUATIONS: fmt(ok.equations_s.median()),
+            FLOOR: (fmt((ok._seconds / ok.floor_s).median(), ".2f")
+                    if "floor_s" in ok and ok.floor_s.notna().any() else "–"),
             OPS_BEFORE: fmt(ok.ops_before_cse.median(), ",.0f"),
             OPS_AFTER: fmt(ok.ops_after_cse.median(), ",.0f"),
             TAU_OPS: fmt(ok.ops_equations_after_cse.median(), ",.0f"),
@@ -444,7 +447,7 @@ def _glance(now, report: Report) -> dict | None:
 
 
 NUMERIC = {"peer (s)", "fastest (s)", "slowest (s)", "peer / fastest (×)", "peer ops after CSE",
-           "eombench's fewest ops after CSE", "runs", MEDIAN, SPREAD, EQUATIONS, OPS_BEFORE, OPS_AFTER, TAU_OPS,
+           "eombench's fewest ops after CSE", "runs", MEDIAN, SPREAD, EQUATIONS, FLOOR, OPS_BEFORE, OPS_AFTER, TAU_OPS,
            VS_ENGINES, "largest N", "s at largest N", "time exponent", "size exponent", "cells",
            "slowest / fastest (×)",
            "× at N = 6", "+ at N = 6", "× exponent", "+ exponent", "× at n = 6", "+ at n = 6"}

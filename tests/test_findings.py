@@ -158,3 +158,17 @@ def test_every_finding_has_its_rows_and_they_are_anchors_of_the_report(tmp_path,
     for f in report.findings:
         assert f.rows and all(anchor in ids for anchor, _ in f.rows), (f.text, f.rows)
     assert sum(f.figure is not None for f in report.findings) >= 4
+
+
+def test_the_work_beyond_the_output_names_the_methods_closest_to_and_farthest_from_their_floor(tmp_path):
+    rows = []
+    for method, seconds, floor in (("crba", 0.012, 0.01), ("newton_euler", 0.05, 0.01), ("lagrange", 0.4, 0.02)):
+        for rep in (0, 1):
+            rows.append(row("puma560", method, "symengine", seconds=seconds, floor_s=floor, repetition=rep, dof=6))
+    rows.append(row("puma560", "sympy_kane", "sympy", seconds=1.0, floor_s=0.001, dof=6))     # a peer: not ranked
+    (floor,) = _kind(_found(write(tmp_path / "a", rows)), "floor")
+    assert "on symengine, crba at 1.2× its floor and lagrange at 20× (median of 3 methods 5×)" in floor.text
+    assert "sympy_kane" not in floor.text and "Below 1" not in floor.text
+    assert floor.rows == [("puma560-mhg", "puma560 · M, h, g")]
+    without = [{**r, "floor_s": None} for r in rows]
+    assert not _kind(_found(write(tmp_path / "b", without)), "floor")
