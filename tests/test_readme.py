@@ -31,7 +31,8 @@ def test_the_first_screen_states_what_it_found_with_a_figure():
     found = lines.index("## What it found")
     assert found < 40 and "make demo" in "\n".join(lines[:found]) and "make test" in "\n".join(lines[:found])
     assert lines.index("## What it found") < lines.index("## A tour of the verbs") < lines.index("## Reference")
-    assert "<!-- Python API" in text                      # the place the Python API's example goes
+    tour = text[text.index("## A tour of the verbs"):text.index("## Reference")]
+    assert "### From Python" in tour and "```python\nimport eombench\n" in tour   # the Python API's example
 
 
 def test_everything_the_readme_cites_is_in_the_repository():
