@@ -60,13 +60,10 @@ def open_offline(browser, path: Path, screenshot: str):
 
 
 @pytest.fixture(scope="module")
-def report(tmp_path_factory):
+def report(small_store, tmp_path_factory):
+    """The report of the run's small store (conftest: a bench of planar_2r and a scale over chain:1..4)."""
     out = tmp_path_factory.mktemp("browser")
-    eombench("bench", "--robots", "planar_2r", "--methods", "newton_euler,dalembert,sympy_kane", "--backends",
-             "sympy,casadi", "--target", "canonical,mhg", "--repeat", "2", "--out", str(out / "results"), "--quiet")
-    eombench("scale", "--n", "1..4", "--methods", "newton_euler", "--backends", "casadi,symengine",
-             "--out", str(out / "results"), "--quiet")
-    eombench("report", str(out / "results"), "--out", str(out / "report"))
+    eombench("report", str(small_store), "--out", str(out / "report"))
     return out / "report" / "index.html"
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -27,16 +28,11 @@ def eombench(*args, timeout=600):
 
 
 @pytest.fixture(scope="module")
-def store(tmp_path_factory):
-    """A real store: a bench of planar_2r and a scale over chain:1..4, plus a killed cell."""
-    out = tmp_path_factory.mktemp("store")
-    bench = eombench("bench", "--robots", "planar_2r", "--methods", "newton_euler,general_laws,sympy_kane",
-                     "--backends", "sympy,casadi", "--target", "canonical,mhg", "--repeat", "2", "--out", str(out),
-                     "--quiet")
-    assert bench.returncode == 0, bench.stderr
-    scale = eombench("scale", "--n", "1..4", "--methods", "newton_euler", "--backends", "casadi,symengine",
-                     "--out", str(out), "--quiet")
-    assert scale.returncode == 0, scale.stderr
+def store(small_store, tmp_path_factory):
+    """A real store: the run's small store (a bench of planar_2r and a scale over chain:1..4, conftest), copied, plus a
+    killed cell."""
+    out = tmp_path_factory.mktemp("store") / "results"
+    shutil.copytree(small_store, out)
     # the Lagrange peer forms puma560 in about a minute and a half: a 0.3 s limit on the formation kills it
     killed = eombench("bench", "--robots", "puma560", "--methods", "sympy_lagrange", "--backends", "sympy",
                       "--target", "mhg", "--repeat", "2", "--timeout", "0.3", "--out", str(out), "--quiet")
@@ -81,7 +77,7 @@ def test_every_figure_is_one_function_of_the_frame(store):
                    plots.robot_bars(frame, "planar_2r", "mhg"), plots.equivalence_matrix(frame, "planar_2r")):
         assert figure.axes
     methods, pairwise, engines = plots.equivalence_tables(frame, "planar_2r")
-    assert set(methods) == {"newton_euler", "general_laws", "sympy_kane"}       # sympy_lagrange only timed out
+    assert set(methods) == {"newton_euler", "general_laws", "dalembert", "sympy_kane"}   # sympy_lagrange timed out
     assert (pairwise.to_numpy() < 1e-12).all() and (engines.to_numpy() < 1e-9).all()
 
 

@@ -501,11 +501,20 @@ TargetOption = Annotated[str, typer.Option("--target", metavar="TARGETS",
                                                 "against Pinocchio), tau (the inverse dynamics τ(q, q̇, q̈), checked "
                                                 "against Pinocchio), comma-separated, or all. Rows are compared only "
                                                 "within a target.")]
-FloorOption = Annotated[bool, typer.Option("--floor/--no-floor",
-                                          help="Time each row's floor: its backend building the row's final "
-                                               "expressions once, node by node after CSE, in a fresh process "
-                                               "(floor_s; the report shows time / floor). About a second of the "
-                                               "harness's time per cell.")]
+FloorOption = Annotated[bool | None, typer.Option("--floor/--no-floor", show_default=False,
+                                                 help="Time each row's floor: its backend building the row's final "
+                                                      "expressions once, node by node after CSE, in a fresh process "
+                                                      "(floor_s; the report shows time / floor). About a second of the "
+                                                      "harness's time per cell. Default: on for bench, off for scale "
+                                                      "(EOMBENCH_FLOOR=0 or 1 sets the default).")]
+
+
+def _floor(asked: bool | None, default: bool) -> bool:
+    """``--floor``/``--no-floor`` as given, else ``EOMBENCH_FLOOR`` (``0``/``1``), else the verb's default."""
+    if asked is not None:
+        return asked
+    value = os.environ.get("EOMBENCH_FLOOR", "").strip()
+    return default if value not in ("0", "1") else value == "1"
 StrictPeersOption = Annotated[bool, typer.Option("--strict-peers",
                                                  help="A peer's error or disagreement fails the run too (exit 1); "
                                                       "by default only eombench's own methods and checks decide.")]
@@ -565,7 +574,7 @@ def bench_command(
     dask: DaskOption = None,
     force: ForceOption = False,
     tol: TolOption = 1e-8,
-    floor: FloorOption = True,
+    floor: FloorOption = None,
     strict_peers: StrictPeersOption = False,
     quiet: QuietOption = False,
     json_output: JsonOption = False,
@@ -583,7 +592,7 @@ def bench_command(
     frame, written, path, notes = _check_and_run(bench_plan, lambda: _robots(robots), "robot", methods, backends,
                                                  repeat, target, out, jobs, dask, quiet or json_output,
                                                  timeout=timeout, check_timeout=check_timeout, memory_mb=memory,
-                                                 tol=tol, force=force, floor=floor)
+                                                 tol=tol, force=force, floor=_floor(floor, True))
     table = summary(frame)
 
     def printer(console):
@@ -610,7 +619,7 @@ def scale_command(
     dask: DaskOption = None,
     force: ForceOption = False,
     tol: TolOption = 1e-8,
-    floor: FloorOption = False,
+    floor: FloorOption = None,
     strict_peers: StrictPeersOption = False,
     quiet: QuietOption = False,
     json_output: JsonOption = False,
@@ -629,7 +638,7 @@ def scale_command(
     frame, written, path, notes = _check_and_run(functools.partial(scale_plan, family), lambda: sizes, "size",
                                                  methods, backends, repeat, target, out, jobs, dask,
                                                  quiet or json_output, timeout=timeout, check_timeout=check_timeout,
-                                                 memory_mb=memory, tol=tol, force=force, floor=floor)
+                                                 memory_mb=memory, tol=tol, force=force, floor=_floor(floor, False))
     table = scale_summary(frame)
 
     def printer(console):
