@@ -43,10 +43,13 @@ Panda's 1.666555 becomes 5/3, the Stanford arm's 179.156 becomes (57 + 161π)/π
 :data:`NUMBER_TOLERANCE` (the loader's own snapping tolerance of rotation entries) and ``max_denominator=1``:
 the float noise goes, every other number is kept as written (a guess with a fraction in it is refused, and one
 without, an integer or integer multiple of π within 1e-10, changes nothing the check can see).  The PUMA 560's
-formation then takes about 30 s, 5 s of it in ``nsimplify``.  Random spatial chains (``chain:N``) have no zeros
-to snap: skidy's products stay dense (``chain:3``: 313 s, 255 s of it in the ``free_symbols`` walk skidy makes
-of its expressions at the end, a tree walk of shared subexpressions).  (When no inertial parameter is a float —
-all of them integers —, the call also forms the regressor ``Yr`` of its inertial parameters; it is skidy's call.)
+formation then takes 16–30 s here alone (60–70 s in a bench run beside other work): under the profiler 75 s, of
+it 42 s in the ``free_symbols`` walk skidy makes of its results at the end of the call (sympy's ``free_symbols``
+walks shared subexpressions once per path), 25 s in its 36 × 36 matrix products and 6 s in ``nsimplify``.  Random
+spatial chains (``chain:N``) have no entry within 1e-10 of 0 or ±1 to snap, so skidy's products stay dense:
+``chain:3`` took 313 s (with the numbers as written), 255 s of it in that walk.  (When no inertial parameter is a
+float — all of them integers —, the call also forms the regressor ``Yr`` of its inertial parameters; it is
+skidy's call.)
 
 Coordinates.  skidy's ``q_k`` is the ``k``-th moving joint of the URDF in document order (``load_from_urdf``
 appends each ``revolute``, ``continuous`` or ``prismatic`` joint's screw in turn): it is mapped to eombench's
@@ -111,7 +114,7 @@ def closed_form(path: str, gravity, load_only: bool = False):
     # skidy is optional (the peers extra): 0.4 s beyond sympy (its sympy.physics.mechanics, pylatex, pydot), loaded
     # when its peer forms
     from skidy import SymbolicKinDyn
-    from skidy.matrices import generalized_vectors
+    from skidy.matrices import generalized_vectors  # with skidy (above): optional, loaded when its peer forms
 
     with _quiet():
         skd = SymbolicKinDyn(gravity_vector=sp.Matrix([float(c) for c in gravity]))
