@@ -4,6 +4,7 @@ the branches in another order; a flipped gravity is caught; a robot skidy cannot
 
 from __future__ import annotations
 
+import concurrent.futures as cf
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -15,6 +16,8 @@ from eombench.benchmarks.harness import reduction
 from eombench.benchmarks.peers import PEERS, NotApplicable, get_peer
 from eombench.benchmarks.peers import skidy as skidy_peer
 from eombench.benchmarks.peers.skidy import SkidyPeer, closed_form, kind_probe, skidy_order
+from eombench.benchmarks.results.store import Store
+from eombench.benchmarks.runner.bench import Cell, Plan, Runner
 from eombench.robots.catalogue import get_robot
 from eombench.robots.export import to_urdf
 from eombench.robots.model import PRISMATIC, REVOLUTE, Joint, Link, Robot, validate
@@ -169,6 +172,18 @@ def test_a_constrained_or_parametric_robot_is_not_applicable(spec, words):
     robot = get_robot(spec)
     with pytest.raises(NotApplicable, match=words):
         get_peer("skidy").form(robot, target="mhg")
+
+
+def test_robots_skidy_cannot_take_are_rows_that_say_why(tmp_path):
+    """Through the runner, as bench runs it: the floating and the constrained robot are ``not applicable`` rows with
+    the reason, not a failure of the run."""
+    plan = Plan("bench", [[Cell("iris", "skidy", "sympy", 0, "tau")], [Cell("fourbar", "skidy", "sympy", 0, "mhg")]],
+                timeout=120, memory_mb=8000)
+    with Store(tmp_path) as store, cf.ThreadPoolExecutor(2) as pool:
+        rows = {r["robot"]: r for r in Runner(plan, store, pool, 2).run()}
+    assert rows["iris"]["status"] == "not applicable" and "fixed base" in rows["iris"]["error"]
+    assert rows["fourbar"]["status"] == "not applicable" and "constraints" in rows["fourbar"]["error"]
+    assert all(r["method"] == "skidy" and r["terms"] for r in rows.values())
 
 
 class _LinksShuffled(SkidyPeer):
