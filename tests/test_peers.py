@@ -229,6 +229,19 @@ def test_a_peer_with_no_route_to_the_target_is_refused_without_a_process(tmp_pat
     assert all("Christoffel" in r["error"] and r["terms"] == "a, Γ, Q" and r["wall_s"] is None for r in rows)
 
 
+def test_a_run_whose_every_row_is_not_applicable_says_so_and_exits_zero(tmp_path):
+    """urdf2casadi cannot take a floating base: the run's only rows are refusals, and its summary is their one
+    line, not a table (nor a crash on an empty one)."""
+    import subprocess
+
+    script = str(Path(sys.executable).parent / "eombench")
+    done = subprocess.run([script, "bench", "--robots", "iris", "--methods", "urdf2casadi", "--target", "tau",
+                           "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr and "not applicable: urdf2casadi" in done.stdout
+    assert "base floats" in done.stdout and "equations s" not in done.stdout
+
+
 def _bench(tmp_path, *args):
     import subprocess
 

@@ -400,7 +400,8 @@ def print_bench_summary(table, console, store_path) -> None:
         for column, justify in columns:
             out.add_column(column, justify=justify)
         refused = g[g.status.isin(REFUSED)]
-        g = g[~g.status.isin(REFUSED)].assign(_rank=formation_seconds(g)).sort_values("_rank", na_position="last")
+        g = g[~g.status.isin(REFUSED)]
+        g = g.assign(_rank=formation_seconds(g)).sort_values("_rank", na_position="last")   # (of the rows kept)
         for _, r in g.iterrows():
             status = r.status if r.status == "ok" else f"[yellow]{escape(r.status)}[/yellow]"
             check = r.check_status if r.check_status in ("ok", "") else f"[yellow]{escape(r.check_status)}[/yellow]"
