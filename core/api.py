@@ -36,7 +36,13 @@ import sympy as sp
 
 from eombench import notation
 from eombench.benchmarks.harness import verify as harness_verify
-from eombench.benchmarks.harness.canonical import CanonicalForm, canonical_form, inverse_dynamics, mhg_terms
+from eombench.benchmarks.harness.canonical import (
+    CanonicalForm,
+    canonical_form,
+    friction_entries,
+    inverse_dynamics,
+    mhg_terms,
+)
 from eombench.benchmarks.harness.constrained import ConsistentState, consistent_states, simulate
 from eombench.benchmarks.results import store as results_store
 from eombench.benchmarks.results.load import results_to_report
@@ -183,7 +189,8 @@ class Formation:
 
     Numeric functions (NumPy arrays, for one state or a batch of shape ``(S, n)``; the robot's parameters at their
     defaults unless ``parameters={"m1": 2.0, ...}`` says otherwise): :meth:`M`, :meth:`h`, :meth:`g`, :meth:`tau` of
-    ``M(q) q̈ + h(q, q̇) + g(q) = τ`` — ``M = aᵀ``, ``h = C(q, q̇) q̇``, ``g = −Q`` — read off the method's own
+    ``M(q) q̈ + h(q, q̇) + g(q) = τ`` — ``M = aᵀ`` (the rotors' armature on its diagonal), ``h = C(q, q̇) q̇ + D(q̇)``
+    (``D`` the joints' friction ``f_v q̇ + f_c sgn q̇``, where they have it), ``g = −Q`` — read off the method's own
     equations as ``bench``'s ``mhg`` and ``tau`` targets read them, and compiled once, on first call, by the
     backend's fast route (:meth:`~eombench.methods.algebra.Backend.numeric_function`: SymEngine's ``Lambdify`` with
     CSE; a CasADi ``Function``; sympy's expressions through their shared graph into SymEngine's ``Lambdify``).
@@ -232,7 +239,8 @@ class Formation:
         return self._call("M", {"q": q}, parameters)
 
     def h(self, q, qd, parameters: dict | None = None) -> np.ndarray:
-        """The velocity terms ``h = C(q, q̇) q̇``, ``h_γ = Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β``."""
+        """The velocity terms ``h = C(q, q̇) q̇ + D(q̇)``, ``h_γ = Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β + D_γ`` (``D_γ = f_v q̇^γ +
+        f_c sgn q̇^γ``, the joints' friction; zero without): with :meth:`g`, MuJoCo's ``qfrc_bias − qfrc_passive``."""
         return self._call("h", {"q": q, "qd": qd}, parameters)
 
     def g(self, q, parameters: dict | None = None) -> np.ndarray:
@@ -240,15 +248,15 @@ class Formation:
         return self._call("g", {"q": q}, parameters)
 
     def tau(self, q, qd, qdd, parameters: dict | None = None) -> np.ndarray:
-        """The inverse dynamics ``τ = M q̈ + h + g``: the method's own equations with the drives (and, for a
-        constrained robot, the multipliers) at zero."""
+        """The inverse dynamics ``τ = M q̈ + h + g`` (the joints' friction in ``h``): the method's own equations with
+        the drives (and, for a constrained robot, the multipliers) at zero."""
         return self._call("tau", {"q": q, "qd": qd, "qdd": qdd}, parameters)
 
     # -- display ------------------------------------------------------------------------------------------------
     def latex(self) -> str:
         """Form (10.9) in LaTeX: for a small robot each equation ``γ`` written out,
-        ``Σ_α a_αγ q̈_α + Σ_α Σ_β Γ_αβ,γ q̇_α q̇_β = Q_γ + τ_γ`` (the pair ``α ≠ β`` once, with its factor 2);
-        for a large one the form with its sizes."""
+        ``Σ_α a_αγ q̈_α + Σ_α Σ_β Γ_αβ,γ q̇_α q̇_β = Q_γ + τ_γ`` (the pair ``α ≠ β`` once, with its factor 2; the
+        joints' friction ``D_γ``, where they have it, on the left); for a large one the form with its sizes."""
         b, n = self.formed.backend, self.n
         entries = ([self.canonical.a[al][g] for al in range(n) for g in range(n)]
                    + [self.canonical.gamma[al][be][g] for al in range(n) for be in range(al, n) for g in range(n)]
@@ -275,6 +283,7 @@ class Formation:
             body = sp.latex(c)
             return sign, (rf"\left({body}\right) " if isinstance(c, sp.Add) else f"{body}\\, ") + sp.latex(rate)
 
+        friction = dict(friction_entries(self.canonical))
         lines = []
         for g in range(n):
             parts = [term(shown(self.canonical.a[al][g]), qdd[al]) for al in range(n)
@@ -284,6 +293,8 @@ class Formation:
                     e = shown(self.canonical.gamma[al][be][g]) * (1 if al == be else 2)
                     if e != 0:
                         parts.append(term(e, qd[al] * qd[be]))
+            if g in friction:
+                parts.append(("+", sp.latex(for_display(friction[g]))))
             lhs = "".join(f" {sign} {text}" if k or sign == "-" else text for k, (sign, text) in enumerate(parts))
             rhs = f"{sp.latex(shown(self.canonical.Q[g]))} + \\tau_{{{g + 1}}}"
             if self.canonical.J is not None:                  # (10.40): the multipliers' term λ_ν ∂f^ν/∂q^γ

@@ -67,6 +67,13 @@ class Backend(abc.ABC):
     @abc.abstractmethod
     def cos(self, x: Scalar) -> Scalar: ...
 
+    @abc.abstractmethod
+    def sign(self, x: Scalar) -> Scalar:
+        """``sgn x`` (−1, 0, 1): the dry friction ``f_c sgn q̇`` of a joint
+        (:func:`~eombench.methods.kinematics.joint_friction`).  Its derivative is zero wherever it has one, and
+        every backend's :meth:`diff` says so (no Dirac delta at 0: the equations hold for ``q̇ ≠ 0``, and at
+        ``q̇ = 0`` the sign model takes the middle of the friction cone, 0)."""
+
     # -- calculus -------------------------------------------------------------
     @abc.abstractmethod
     def diff(self, expr: Scalar, var: Scalar) -> Scalar:

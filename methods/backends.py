@@ -36,6 +36,9 @@ class SympyBackend(Backend):
     def cos(self, x):
         return sp.cos(x)
 
+    def sign(self, x):
+        return sp.sign(x)
+
     def __init__(self):
         self._derivative_caches: dict = {}
 
@@ -94,7 +97,7 @@ class SympyBackend(Backend):
         iiwa's residuals, see the README's code generation)."""
         graph = self.graph(list(outputs))
         names = {str(s): symengine.Symbol(str(s)) for row in inputs for s in row}
-        rebuilt = graph.evaluate(names, (symengine.sin, symengine.cos))
+        rebuilt = graph.evaluate(names, (symengine.sin, symengine.cos, symengine.sign))
         return _lambdified([[names[str(s)] for s in row] for row in inputs], rebuilt)
 
 
@@ -125,10 +128,12 @@ def _derivative_rule(e, d):
         return sp.cos(args[0]) * d[0] if d[0] != 0 else sp.S.Zero
     if isinstance(e, sp.cos):
         return -sp.sin(args[0]) * d[0] if d[0] != 0 else sp.S.Zero
+    if isinstance(e, sp.sign):
+        return sp.S.Zero                     # sgn' = 0 wherever it has a derivative (Backend.sign)
     if all(x == 0 for x in d):
         return sp.S.Zero
     raise ValueError(f"cannot differentiate {type(e).__name__} ({e}); formed expressions may use + - * /, "
-                     "integer powers, sin and cos")
+                     "integer powers, sin, cos and sign")
 
 
 class SymEngineBackend(Backend):
@@ -146,6 +151,8 @@ class SymEngineBackend(Backend):
 
     def __init__(self):
         self._se, self._reader = symengine, symengine_reader
+        self._signed: dict = {}
+        """The ``sgn x`` this instance made, by the symbol ``x`` (:meth:`diff` takes their derivatives as zero)."""
 
     def symbols(self, prefix, n):
         return [self._se.Symbol(f"{prefix}{k}") for k in range(1, n + 1)]
@@ -163,8 +170,20 @@ class SymEngineBackend(Backend):
     def cos(self, x):
         return self._se.cos(x)
 
+    def sign(self, x):
+        made = self._se.sign(x)
+        if isinstance(x, self._se.Symbol):           # sgn q̇ of a rate: its derivative is zero (Backend.sign)
+            self._signed.setdefault(x, []).append(made)
+        return made
+
     def diff(self, expr, var):
-        return self._se.diff(expr, var)
+        """SymEngine's ``diff``; where ``var`` is a symbol this instance made ``sgn var`` of, SymEngine's unevaluated
+        ``Derivative(sign(var), var)`` is zero (:meth:`Backend.sign`) — a robot without dry friction makes none."""
+        derivative = self._se.diff(expr, var)
+        signs = self._signed.get(var)
+        if signs:
+            derivative = derivative.xreplace({self._se.Derivative(s, var): self._se.Integer(0) for s in signs})
+        return derivative
 
     def substitute(self, expr, mapping):
         return self._se.sympify(expr).xreplace({self._se.sympify(k): self._se.sympify(v) for k, v in mapping.items()})
@@ -270,6 +289,8 @@ class CasadiBackend(Backend):
                 return ca.sin(args[0])
             if isinstance(e, sp.cos):
                 return ca.cos(args[0])
+            if isinstance(e, sp.sign):
+                return ca.sign(args[0])
             raise ValueError(f"cannot put {type(e).__name__} ({e}) in a casadi expression")
 
         return map_shared(expr, {}, leaf, node)
@@ -279,6 +300,9 @@ class CasadiBackend(Backend):
 
     def cos(self, x):
         return self._ca.cos(x)
+
+    def sign(self, x):
+        return self._ca.sign(x)                  # CasADi's derivative of sign is zero
 
     def diff(self, expr, var):
         return self._ca.densify(self._ca.jacobian(self._ca.SX(expr), var))

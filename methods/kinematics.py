@@ -6,6 +6,11 @@ the orientation ``R_i``, the joint axis ``e_i``, a point ``o_i`` of the axis,
 the centre of mass ``r_i`` (handout: the position vector of ``C_i``), the
 central inertia ``J_Ci = R_i J_i R_iᵀ`` and the mass ``m_i``; and the placement
 of body ``i`` in its parent (for the recursive method).
+
+Besides the bodies, what the joints add (THEORY.md, "Armature and friction"): the rotors' reflected inertias
+``I_a`` (:func:`rotor_inertias`) and the joints' friction ``f_v q̇ + f_c sgn q̇`` (:func:`joint_friction`,
+:func:`dissipation_forces`) — the same data for every method, which each takes its own way (its docstring
+says how); a robot without them gets empty results and forms exactly the equations of its rigid bodies.
 """
 
 from __future__ import annotations
@@ -148,6 +153,75 @@ def angular_velocity(coefficients: dict[int, Vec], qd: list, zero: Vec) -> Vec:
     for alpha, e in coefficients.items():
         w = w + e * qd[alpha]
     return w
+
+
+# ---------------------------------------------------------------------------
+# What the joints add to the rigid bodies: rotors and friction
+# ---------------------------------------------------------------------------
+
+
+def rotor_inertias(robot: Robot, backend: Backend) -> dict[int, object]:
+    """``{γ: I_a}`` of the coordinates whose joint carries an armature: the reflected inertia ``I_a = G² I_m``
+    of a rotor turning with ``q̇^γ`` about the joint's axis (or a reflected mass along a slide).
+
+    In the model every engine uses (MuJoCo's ``armature``, Pinocchio's ``model.armature``, Drake's reflected
+    inertia) the rotor's kinetic energy is ``½ I_a (q̇^γ)²``: its angular-velocity coefficient is ``e_γ`` for
+    its own coordinate alone (the carrier's rotation and the gyroscopic coupling left out), so it adds the
+    constant ``I_a`` to ``a_γγ`` (10.8) and nothing to ``Γ`` (8.20) or ``Q``.  A robot without armature: ``{}``."""
+    return {k: backend.constant(j.armature) for k, j in enumerate(robot.joints) if j.armature != 0}
+
+
+def joint_friction(robot: Robot, backend: Backend, qd: list, *, viscous: bool = True,
+                   dry: bool = True) -> dict[int, object]:
+    """``{γ: D_γ}``, the friction torque (force, for a slide) of joint ``γ`` against its motion,
+    ``D_γ = f_v q̇^γ + f_c sgn q̇^γ``, for the coordinates whose joint has friction (``viscous``, ``dry``: which
+    parts).  It is the pair of couples (forces) ``∓D_γ e_γ`` across the joint, on the body and on its carrier:
+    its virtual work is ``−D_γ δq^γ``, so it is the non-potential active force ``Q^f_γ = −D_γ`` of (10.10), and
+    ``E_γ`` of (10.9) gains ``+D_γ``.  A robot without friction: ``{}``.
+
+    Dry friction is the sign model ``f_c sgn q̇``, with ``sgn 0 = 0``, not a smooth ``f_c tanh(q̇/ε)``:
+
+    * the check stays exact: ``sgn`` of a rational is −1, 0 or 1, so the residuals are still evaluated in exact
+      rational arithmetic (a ``tanh`` is transcendental, and its ``ε`` is a number no robot file gives);
+    * it is what the files mean: URDF's ``friction`` and MuJoCo's ``frictionloss`` are Coulomb friction, a force
+      of size ``f_c`` against the motion; and it is linear in ``f_c`` with the regressor column ``sgn q̇`` that
+      SymPyBotics and OpenSYMORO use;
+    * at rest the true force is anywhere in the cone ``[−f_c, f_c]`` (whatever holds the joint), not a function
+      of the state; ``sgn 0 = 0`` takes its middle, so ``Q = −E(q, 0, 0)`` and ``g`` stay gravity's;
+    * its derivative is zero wherever it has one, so ``½ ∂²E/∂q̇²`` stays the Christoffel symbols.
+
+    A simulator that integrates through ``q̇ = 0`` must smooth it or solve the sticking (MuJoCo's
+    ``frictionloss`` is such a constraint); the equations formed here hold for every ``q̇``, with ``sgn 0 = 0``."""
+    out = {}
+    for k, j in enumerate(robot.joints):
+        terms = []
+        if viscous and j.damping != 0:
+            terms.append(backend.constant(j.damping) * qd[k])                  # f_v q̇^γ
+        if dry and j.friction != 0:
+            terms.append(backend.constant(j.friction) * backend.sign(qd[k]))   # f_c sgn q̇^γ
+        if terms:
+            out[k] = terms[0] if len(terms) == 1 else terms[0] + terms[1]
+    return out
+
+
+def dissipation_forces(robot: Robot, backend: Backend, qd: list) -> tuple[object | None, dict[int, object]]:
+    """Rayleigh's dissipation function of the viscous friction, ``ℛ = ½ Σ_γ f_v (q̇^γ)²`` (``None`` without
+    damping), and the friction forces that come from it, ``{γ: ∂ℛ/∂q̇^γ + f_c sgn q̇^γ}`` — the derivative on the
+    backend, the dry part (the derivative of ``f_c |q̇^γ|``) written out, since no backend differentiates an
+    absolute value to a sign: :func:`joint_friction`'s ``D_γ`` by the energy methods' route."""
+    half, R = backend.constant(1) / 2, None
+    for k, j in enumerate(robot.joints):
+        if j.damping != 0:
+            term = half * backend.constant(j.damping) * qd[k] * qd[k]
+            R = term if R is None else R + term
+    dR_dqd = backend.jacobian([R], qd)[0] if R is not None else [backend.zero] * len(qd)     # ∂ℛ/∂q̇^γ
+    dry = joint_friction(robot, backend, qd, viscous=False)
+    forces = {}
+    for k, j in enumerate(robot.joints):
+        parts = ([dR_dqd[k]] if j.damping != 0 else []) + ([dry[k]] if k in dry else [])
+        if parts:
+            forces[k] = parts[0] if len(parts) == 1 else parts[0] + parts[1]
+    return R, forces
 
 
 # ---------------------------------------------------------------------------

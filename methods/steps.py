@@ -89,6 +89,27 @@ def unique(label: str, used: set) -> str:
     return label
 
 
+JOINT_DYNAMICS_KEYS = ("I_a (γ)", "D (γ)")
+"""The intermediates a method keeps of what the joints add (:func:`~eombench.methods.kinematics.rotor_inertias`,
+:func:`~eombench.methods.kinematics.joint_friction`): ``{γ: I_a}`` and ``{γ: D_γ}``, each only where non-zero."""
+
+
+def joint_dynamics_intermediates(rotors: dict, friction: dict) -> dict:
+    """What a method keeps for its :func:`joint_dynamics_step` (nothing for a robot without either)."""
+    return {key: value for key, value in zip(JOINT_DYNAMICS_KEYS, (rotors, friction)) if value}
+
+
+def joint_dynamics_step(formed, text: str, equations: str = "(10.8), (10.10)") -> list[Step]:
+    """The step that shows the rotors' ``I_a`` and the joints' friction ``D_γ = f_v q̇^γ + f_c sgn q̇^γ`` as the
+    method took them (``text``: its own sentence of how), or no step for a robot without them."""
+    rotors, friction = (formed.intermediates.get(key, {}) for key in JOINT_DYNAMICS_KEYS)
+    if not rotors and not friction:
+        return []
+    quantities = ([Quantity(f"I_a{g + 1}", rf"I_{{a,{g + 1}}}", v) for g, v in sorted(rotors.items())]
+                  + [Quantity(f"D_{g + 1}", rf"D_{{{g + 1}}}", v) for g, v in sorted(friction.items())])
+    return [Step("Rotors and joint friction", equations, text, quantities)]
+
+
 # ---------------------------------------------------------------------------
 # Display symbols: q_1, q̇_1, q̈_1, τ_1, m_1 …
 # ---------------------------------------------------------------------------
@@ -193,6 +214,6 @@ def describe_multipliers(robot) -> list[dict]:
     return out
 
 
-__all__ = ["Quantity", "Step", "constrained", "describe_cuts", "describe_multipliers", "display_name", "for_display",
-           "link_name", "matrix", "multiplier_part", "nonzero", "per_body", "per_coordinate", "rows_text", "unique",
-           "vector", "zero_vector"]
+__all__ = ["JOINT_DYNAMICS_KEYS", "Quantity", "Step", "constrained", "describe_cuts", "describe_multipliers",
+           "display_name", "for_display", "joint_dynamics_intermediates", "joint_dynamics_step", "link_name", "matrix",
+           "multiplier_part", "nonzero", "per_body", "per_coordinate", "rows_text", "unique", "vector", "zero_vector"]

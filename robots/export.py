@@ -14,6 +14,13 @@ written like a short one.  MuJoCo's own XML parser reads at most
 same model as :func:`to_mjcf` through MuJoCo's model-editing API instead of
 XML, for trees deeper than that (``load_mjcf`` cannot read those back).
 
+Armature and joint friction (:class:`~eombench.robots.model.Joint`).  MJCF has all three as joint attributes:
+``armature``, ``damping``, ``frictionloss``.  URDF has ``<dynamics damping friction>``, and no armature: it is
+written as Drake's extension, a ``<transmission>`` of the joint whose ``<actuator>`` has
+``<drake:rotor_inertia value="I_a"/>`` (gear ratio 1, so the reflected inertia is ``I_a``), which Drake's parser
+reads and :func:`~eombench.robots.urdf.load_urdf` reads back (other URDF readers skip it: an engine that reads
+the URDF and has an armature, Pinocchio, sets it from the model).
+
 Constraints (:attr:`Robot.constraints`).  MJCF has them all: :func:`to_mjcf`
 writes each as an ``<equality>`` on sites placed at the constraint points
 (``load_mjcf(to_mjcf(robot))`` gives the robot back).  URDF has none but
@@ -44,6 +51,16 @@ from eombench.robots.model import (
 
 def _f(x) -> str:
     return repr(float(x))
+
+
+def _zero_or_f(x) -> str:
+    """A joint's armature, damping or friction as written: ``0`` for none (as before there were any), else
+    :func:`_f`."""
+    return "0" if x == 0 else _f(x)
+
+
+DRAKE_NAMESPACE = "http://drake.mit.edu"
+"""The namespace of Drake's URDF extensions (``xmlns:drake``), where a joint's rotor inertia is written."""
 
 
 def _vec(v) -> str:
@@ -144,6 +161,8 @@ def to_urdf(robot: Robot, *, world: bool = True) -> str:
     themselves and read a ``floating`` joint as fixed (PyBullet) or refuse it (Drake's strict parser)."""
     _require_numeric(robot)
     root = ET.Element("robot", name=robot.name.replace(":", "_"))
+    if robot.has_joint_dynamics("armature"):
+        root.set("xmlns:drake", DRAKE_NAMESPACE)
     skipped = set(free_joint_links(robot)) | ({0} if robot.floating and not world else set())
     for k, link in enumerate(robot.links):
         if k in skipped:
@@ -169,7 +188,14 @@ def to_urdf(robot: Robot, *, world: bool = True) -> str:
         ET.SubElement(el, "axis", xyz=_vec(joint.axis))
         lower, upper = _limits(joint)
         ET.SubElement(el, "limit", lower=_f(lower), upper=_f(upper), effort="1000", velocity="100")
-        ET.SubElement(el, "dynamics", damping="0", friction="0")
+        ET.SubElement(el, "dynamics", damping=_zero_or_f(joint.damping), friction=_zero_or_f(joint.friction))
+    for joint in robot.joints:
+        if joint.armature != 0:           # Drake's reflected inertia: rotor inertia I_a, gear ratio 1
+            transmission = ET.SubElement(root, "transmission", name=f"{joint.name}_transmission",
+                                         type="SimpleTransmission")
+            ET.SubElement(transmission, "joint", name=joint.name)
+            actuator = ET.SubElement(transmission, "actuator", name=f"{joint.name}_motor")
+            ET.SubElement(actuator, "drake:rotor_inertia", value=_f(joint.armature))
     return xml_text(root)
 
 
@@ -277,7 +303,8 @@ MJCF_MAX_COEFFICIENTS = 5
 
 def to_mjcf(robot: Robot, *, solref=None, solimp=None) -> str:
     """MJCF text of ``robot``: one nested ``<body>`` per moving link, explicit
-    ``<inertial>`` (``fullinertia``), no geoms, no armature, damping or limits.
+    ``<inertial>`` (``fullinertia``), no geoms or limits; each joint's ``armature``, ``damping`` and
+    ``frictionloss`` as the model has them (zero for none).
 
     Constraints become ``<equality>`` elements (each whole: a ``<connect>`` has its
     three rows, whichever :func:`~eombench.robots.assembly.prepare` kept):
@@ -315,8 +342,9 @@ def to_mjcf(robot: Robot, *, solref=None, solimp=None) -> str:
         for joint, axis, anchor in body.joints:
             assert joint.type in (REVOLUTE, PRISMATIC)
             ET.SubElement(element, "joint", name=joint.name, type="hinge" if joint.type == REVOLUTE else "slide",
-                          axis=_vec(axis), pos=_vec(anchor) if any(anchor) else "0 0 0", damping="0",
-                          armature="0", frictionloss="0", limited="false")
+                          axis=_vec(axis), pos=_vec(anchor) if any(anchor) else "0 0 0",
+                          damping=_zero_or_f(joint.damping), armature=_zero_or_f(joint.armature),
+                          frictionloss=_zero_or_f(joint.friction), limited="false")
         elements.append(element)
     bodies = {0: world, **{link: elements[index] for link, index in body_of.items()}}
     if robot.constraints:
@@ -362,7 +390,8 @@ def to_mjspec(robot: Robot, *, solref=None, solimp=None):
             element.add_freejoint(name=robot.base.name)
         for joint, axis, anchor in body.joints:
             element.add_joint(name=joint.name, type=kinds[joint.type], axis=[float(x) for x in axis],
-                              pos=[float(x) for x in anchor], damping=0, armature=0, frictionloss=0,
+                              pos=[float(x) for x in anchor], damping=float(joint.damping),
+                              armature=float(joint.armature), frictionloss=float(joint.friction),
                               limited=mujoco.mjtLimited.mjLIMITED_FALSE)
         elements.append(element)
     bodies = {0: spec.worldbody, **{link: elements[index] for link, index in body_of.items()}}

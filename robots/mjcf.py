@@ -46,6 +46,12 @@ model:
   world;
 * mass, centre of mass and inertia are ``body_mass``, ``body_ipos`` and
   ``R(body_iquat) diag(body_inertia) R(body_iquat)ᵀ`` (as compiled);
+* each hinge's and slide's ``armature``, ``damping`` and ``frictionloss`` (attributes or ``<default>`` classes,
+  compiled: ``dof_armature``, ``dof_damping``, ``dof_frictionloss``) are the joint's
+  :attr:`~eombench.robots.model.Joint.armature` ``I_a``, viscous friction ``f_v`` and dry friction ``f_c``
+  (MuJoCo solves ``frictionloss`` as a constraint; eombench's model of it is the force law ``f_c sgn q̇``,
+  :func:`~eombench.methods.kinematics.joint_friction`); a free joint with any of them is refused (its
+  velocities are not the trunk's coordinates here);
 * gravity is ``opt.gravity``;
 * active equality constraints (``eq_active0``; inactive ones are skipped)
   become :mod:`~eombench.robots.constraints`:
@@ -70,8 +76,8 @@ model:
 
 What is not part of the rigid-body model of form (10.9)/(10.40) is ignored:
 geoms (beyond the inertias MuJoCo computes from them), contacts, actuators,
-sensors, tendons not used by an equality, and the joints' armature, damping,
-stiffness, friction loss and the bodies' gravity compensation.  What cannot be
+sensors, tendons not used by an equality, the joints' stiffness (a spring: MuJoCo's ``qfrc_passive`` then
+holds its force, which eombench does not form) and the bodies' gravity compensation.  What cannot be
 such a model is refused with a one-line
 :class:`~eombench.robots.model.ModelError`: ball joints, a second free joint,
 any other body on the world next to a floating one, mocap bodies, flexes,
@@ -233,6 +239,11 @@ def _tuple(v) -> tuple[float, ...]:
     return tuple(float(x) for x in v)
 
 
+def _number(x) -> float | int:
+    """A compiled joint attribute: the float, or the integer 0 for none (as a joint without it has)."""
+    return float(x) if x != 0 else 0
+
+
 def _mat(R: np.ndarray) -> tuple:
     return tuple(_tuple(row) for row in R)
 
@@ -338,6 +349,13 @@ class _Reader:
         free = [j for j in range(m.njnt) if int(m.jnt_type[j]) == self.mj.mjtJoint.mjJNT_FREE]
         if not free:
             return None
+        dofs = slice(int(m.jnt_dofadr[free[0]]), int(m.jnt_dofadr[free[0]]) + 6)
+        for label, values in (("armature", m.dof_armature), ("damping", m.dof_damping),
+                              ("frictionloss", m.dof_frictionloss)):
+            if np.any(np.asarray(values[dofs]) != 0):
+                raise self.error(f"joint '{self.joint_names[free[0]]}'",
+                                 f"is a free joint with {label}; eombench's free-joint coordinates are the trunk's "
+                                 "position and Z–Y–X angles, not MuJoCo's velocities: remove it from the free joint")
         trunk = int(m.jnt_bodyid[free[0]])
         what = f"the floating body '{self.body_names[trunk]}' (free joint '{self.joint_names[free[0]]}')"
         if len(free) > 1:
@@ -392,9 +410,11 @@ class _Reader:
             lower = upper = None
             if m.jnt_limited[j] and m.jnt_range[j][1] > m.jnt_range[j][0]:
                 lower, upper = float(m.jnt_range[j][0]), float(m.jnt_range[j][1])
+            dof = int(m.jnt_dofadr[j])
             joints.append(Joint(joint_name, kind, parent_link, len(links), axis=_tuple(a),
                                 origin_rotation=_mat(rotation), origin_xyz=_tuple(translation), lower=lower,
-                                upper=upper))
+                                upper=upper, armature=_number(m.dof_armature[dof]), damping=_number(m.dof_damping[dof]),
+                                friction=_number(m.dof_frictionloss[dof])))
             last = j == first + count - 1
             links.append(self._link(b, name, offset) if last else Link(_unique(link_names, f"{name}__{joint_name}")))
             parent_link = len(links) - 1

@@ -202,6 +202,25 @@ class Joint:
 
     ``parent`` and ``child`` are link indices; ``lower``/``upper`` are optional
     limits used only to sample states.
+
+    What the joint adds to the rigid bodies (THEORY.md, "Armature and friction"; zero by default, and a joint
+    without them forms exactly the equations of the rigid bodies alone):
+
+    ``armature``
+        ``I_a = G² I_m``, the reflected inertia of a rotor of inertia ``I_m`` geared by ``G`` on the joint
+        (kg m² for a revolute joint, kg for a prismatic one): it adds to the diagonal entry ``a_γγ`` of the metric
+        tensor (10.8) of its coordinate, a constant, so that it changes no Christoffel symbol (8.20).  MJCF
+        ``armature``, Pinocchio's ``model.armature``, Drake's reflected inertia (``drake:rotor_inertia`` times
+        ``drake:gear_ratio²``).
+    ``damping``
+        ``f_v``, viscous friction (N m s/rad, N s/m): the non-potential active force ``−f_v q̇^γ`` in ``Q_γ``
+        (10.10).  MJCF ``damping``, URDF ``<dynamics damping>``.
+    ``friction``
+        ``f_c``, dry (Coulomb) friction (N m, N): ``−f_c sgn q̇^γ`` in ``Q_γ`` — the sign model, ``sgn 0 = 0``
+        (:func:`~eombench.methods.kinematics.joint_friction` says why).  URDF ``<dynamics friction>``, MJCF
+        ``frictionloss``.
+
+    Each may be a number or a sympy expression (a parametric robot's symbol), as every other parameter.
     """
 
     name: str
@@ -213,6 +232,9 @@ class Joint:
     origin_xyz: Vec3 = ZERO3
     lower: float | None = None
     upper: float | None = None
+    armature: Scalar = 0
+    damping: Scalar = 0
+    friction: Scalar = 0
 
     @property
     def is_revolute(self) -> bool:
@@ -221,6 +243,16 @@ class Joint:
     @property
     def is_prismatic(self) -> bool:
         return self.type == PRISMATIC
+
+    @property
+    def joint_dynamics(self) -> tuple[Scalar, Scalar, Scalar]:
+        """``(armature, damping, friction)``: ``I_a``, ``f_v``, ``f_c``."""
+        return self.armature, self.damping, self.friction
+
+
+JOINT_DYNAMICS = ("armature", "damping", "friction")
+"""The names of what a joint adds to the rigid bodies (:class:`Joint`), in the order of :attr:`Joint.joint_dynamics`:
+``I_a``, ``f_v``, ``f_c``."""
 
 
 @dataclass(frozen=True)
@@ -371,6 +403,20 @@ class Robot:
     def is_serial(self) -> bool:
         return all(j.parent == k for k, j in enumerate(self.joints))
 
+    def has_joint_dynamics(self, name: str | None = None) -> bool:
+        """Whether any joint carries a non-zero ``name`` (one of :data:`JOINT_DYNAMICS`; any of them if ``None``)."""
+        names = JOINT_DYNAMICS if name is None else (name,)
+        return any(getattr(j, key) != 0 for j in self.joints for key in names)
+
+    def friction_forces(self, qd, *, viscous: bool = True, dry: bool = True) -> np.ndarray:
+        """The joints' friction ``D_γ = f_v q̇^γ + f_c sgn q̇^γ`` at the float rates ``qd`` (``viscous``, ``dry``:
+        which parts), for a numeric robot: what the numeric checks compare an engine's friction with (the
+        symbolic one every method forms is :func:`eombench.methods.kinematics.joint_friction`)."""
+        rates = np.asarray(qd, dtype=float)
+        f_v = np.array([float(j.damping) if viscous else 0.0 for j in self.joints])
+        f_c = np.array([float(j.friction) if dry else 0.0 for j in self.joints])
+        return f_v * rates + f_c * np.sign(rates)
+
     # -- parameters ----------------------------------------------------------
     @property
     def symbols(self) -> set[sp.Symbol]:
@@ -396,6 +442,7 @@ class Robot:
             yield from j.origin_xyz
             for row in j.origin_rotation:
                 yield from row
+            yield from j.joint_dynamics
         yield from self.gravity
         found = []
         for c in self.constraints:
@@ -408,7 +455,8 @@ class Robot:
         mat = lambda m: tuple(vec(r) for r in m)  # noqa: E731
         links = tuple(replace(k, mass=f(k.mass), com=vec(k.com), inertia=mat(k.inertia)) for k in self.links)
         joints = tuple(
-            replace(j, axis=vec(j.axis), origin_xyz=vec(j.origin_xyz), origin_rotation=mat(j.origin_rotation))
+            replace(j, axis=vec(j.axis), origin_xyz=vec(j.origin_xyz), origin_rotation=mat(j.origin_rotation),
+                    armature=f(j.armature), damping=f(j.damping), friction=f(j.friction))
             for j in self.joints
         )
         dh = self.dh.map_scalars(f) if self.dh is not None else None
@@ -646,11 +694,24 @@ def validate(robot: Robot) -> Robot:
         axis = [_num(a) for a in j.axis]
         if all(a is not None for a in axis) and abs(math.fsum(a * a for a in axis) - 1.0) > 1e-9:
             raise ModelError(f"axis {tuple(axis)} is not a unit vector", source=src, element=el)
+        check_joint_dynamics(j, source=src)
         if k + 1 >= free and not _joint_frame_link(robot, j.child, carriers):
             check_inertial(robot.links[j.child], source=src)
     if robot.constraints:
         check_structure(robot)
     return robot
+
+
+def check_joint_dynamics(joint: Joint, *, source: str | None = None, element: str | None = None) -> None:
+    """A joint's armature, damping and dry friction are finite and not negative (where they are numbers): a
+    negative armature can make ``a`` indefinite, a negative friction would feed the motion energy."""
+    element = element or f"joint '{joint.name}'"
+    for key, what in zip(JOINT_DYNAMICS, ("armature (reflected rotor inertia)", "damping (viscous friction)",
+                                          "dry friction")):
+        value = _num(getattr(joint, key))
+        if value is not None and not (math.isfinite(value) and value >= 0):
+            raise ModelError(f"{key} {value:g} is not a finite non-negative number; give the joint's {what} as one "
+                             "(0 for none)", source=source, element=element)
 
 
 def _joint_frame_link(robot: Robot, link: int, carriers: set[int]) -> bool:

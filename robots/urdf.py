@@ -1,9 +1,9 @@
 """Read a URDF robot description into a :class:`~eombench.robots.model.Robot`.
 
 Only what the equations of motion need is read: the kinematic tree (``<link>``,
-``<joint>`` with ``<origin>``, ``<axis>``, ``<limit>``) and the mass properties
-(``<inertial>``).  Visual and collision geometry, transmissions, Gazebo and
-other extension elements are ignored, so meshes are never opened.
+``<joint>`` with ``<origin>``, ``<axis>``, ``<limit>``, ``<dynamics>``), the mass properties
+(``<inertial>``) and the joints' rotor inertias where Drake's extension gives them.  Visual and collision
+geometry, other transmissions, Gazebo and other extension elements are ignored, so meshes are never opened.
 
 Semantics follow the URDF specification (http://wiki.ros.org/urdf/XML):
 
@@ -17,6 +17,13 @@ Semantics follow the URDF specification (http://wiki.ros.org/urdf/XML):
 * ``<inertial><origin xyz rpy>`` gives the centre of mass ``C_i`` and the frame
   in which ``<inertia>`` is written; the inertia is turned into the link frame
   as ``R J Rᵀ``;
+* ``<dynamics damping friction>`` of a moving joint are its viscous friction ``f_v`` and dry friction
+  ``f_c`` (:attr:`~eombench.robots.model.Joint.damping`, :attr:`~eombench.robots.model.Joint.friction`;
+  default 0, not negative); URDF has no armature, so the reflected inertia of a joint's rotor is read where
+  Drake's extension gives it: a ``<transmission>`` naming the joint, whose ``<actuator>`` holds
+  ``<drake:rotor_inertia value>`` (``I_m``) and ``<drake:gear_ratio value>`` (``G``, default 1), makes
+  ``armature = G² I_m`` (:attr:`~eombench.robots.model.Joint.armature`); ROS's ``<mechanicalReduction>``
+  alone, without a rotor inertia, adds nothing;
 * ``<mimic joint multiplier offset>`` on a revolute or prismatic joint couples
   it to the joint it names, ``q = multiplier · q_joint + offset`` (defaults 1
   and 0): a :class:`~eombench.robots.constraints.JointCoupling`, with the robot
@@ -59,6 +66,7 @@ from eombench.robots.model import (
     ModelError,
     Robot,
     check_inertial,
+    check_joint_dynamics,
     merge_fixed_joints,
     normalized_axis,
     rotation_rpy,
@@ -152,6 +160,13 @@ def load_urdf(source: str | os.PathLike, *, name: str | None = None, fixed: Iter
 
     links, inertial_given = reader.links(root)
     specs = reader.joints(root, {link.name for link in links}, fixed_names)
+    rotors = reader.rotor_inertias(root)
+    missing = sorted(set(rotors) - {spec.joint.name for spec in specs})
+    if missing:
+        raise reader.error(f"joint '{missing[0]}'", "has a rotor inertia in a <transmission> but no <joint> of this "
+                                                    "name; name a joint of the robot")
+    specs = [replace(spec, joint=replace(spec.joint, armature=rotors[spec.joint.name] or 0))
+             if rotors.get(spec.joint.name) and spec.joint.type in _MOVING_TYPES.values() else spec for spec in specs]
     unknown = sorted(fixed_names - {spec.joint.name for spec in specs})
     if unknown:
         raise reader.error("fixed=", f"no joint named {', '.join(map(repr, unknown))} to treat as fixed; the "
@@ -209,6 +224,12 @@ def _read(source: str | os.PathLike) -> tuple[str | bytes, str]:
         return Path(path).read_bytes(), str(path)
     except OSError as exc:
         raise ModelError(f"cannot read the URDF file: {exc.strerror or exc}", source=str(path)) from None
+
+
+def _local(tag) -> str:
+    """An element's name without its namespace (``{http://drake.mit.edu}rotor_inertia``, ``drake:rotor_inertia``:
+    ``rotor_inertia``)."""
+    return tag.rsplit("}", 1)[-1].rsplit(":", 1)[-1] if isinstance(tag, str) else ""
 
 
 def _finite(*values: float) -> bool:
@@ -395,9 +416,41 @@ class _URDFReader:
             lower, upper = self.number(limit, "lower", element, 0.0), self.number(limit, "upper", element, 0.0)
             if not lower < upper:  # no usable range: the specification's default 0 0, or PyBullet's "unlimited"
                 lower = upper = None
+        damping = friction = 0
+        dynamics = self._single(node, "dynamics", element)
+        if dynamics is not None:                     # f_v, f_c: 0 unless given (a given 0.0 stays the integer 0)
+            damping, friction = (self.number(dynamics, key, element, 0.0) or 0 for key in ("damping", "friction"))
         joint = replace(joint, type=_MOVING_TYPES[urdf_type], lower=lower, upper=upper,
-                        axis=normalized_axis(axis, source=self.source, element=element))
+                        axis=normalized_axis(axis, source=self.source, element=element), damping=damping,
+                        friction=friction)
+        check_joint_dynamics(joint, source=self.source, element=element)
         return _JointSpec(joint, parent, child, self.mimic(node, joint_name, element))
+
+    def rotor_inertias(self, root: ET.Element) -> dict[str, float]:
+        """``{joint name: G² I_m}`` of the transmissions with Drake's ``<drake:rotor_inertia>`` (module docstring);
+        a joint named by two such transmissions is refused."""
+        out: dict[str, float] = {}
+        for position, node in enumerate(root.findall("transmission")):
+            element = f"transmission '{self._name(node, position)}'"
+            actuators = node.findall("actuator")
+            rotor = [(a, e) for a in actuators for e in a if _local(e.tag) == "rotor_inertia"]
+            if not rotor:
+                continue
+            joints = [j.get("name") for j in node.findall("joint")]
+            if len(joints) != 1 or len(actuators) != 1 or not joints[0]:
+                raise self.error(element, "gives a rotor inertia but does not name one joint and one actuator; "
+                                          "eombench reads Drake's simple transmission: one <joint name>, one "
+                                          "<actuator> with <drake:rotor_inertia value>")
+            actuator, inertia = rotor[0]
+            ratio = [e for e in actuator if _local(e.tag) == "gear_ratio"]
+            I_m = self.number(inertia, "value", element)
+            G = self.number(ratio[0], "value", element) if ratio else 1.0
+            if not I_m >= 0:
+                raise self.error(element, f"rotor inertia {I_m:g} is negative; give the rotor's inertia (kg m²)")
+            if joints[0] in out:
+                raise self.error(element, f"gives joint '{joints[0]}' a second rotor inertia; give one")
+            out[joints[0]] = G * G * I_m                 # the reflected inertia I_a = G² I_m
+        return out
 
     def mimic(self, node: ET.Element, joint_name: str, element: str) -> tuple[str, float, float] | None:
         """``(leader, multiplier, offset)`` of the joint's ``<mimic>``, ``None`` without one."""

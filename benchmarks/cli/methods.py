@@ -206,14 +206,23 @@ def _print_verify(report: dict, name: str) -> None:
             t.add_row(p["a"], p["b"], "identical" if p["equal"] else f"differ ({p['max_rel_error']:.2g})")
         console.print(t)
     if report["engines"]:
+        friction = report.get("friction")
         t = Table(title=f"Agreement with the engines ({report['states']} states, largest relative difference)")
-        for column in ("method", "engine", "M", "C q'", "g", "C", "verdict"):
-            t.add_column(column, justify="right" if column in ("M", "C q'", "g", "C") else "left")
+        columns = ("method", "engine", "M", "C q'", "g", "C") + (("D",) if friction else ()) + ("verdict",)
+        for column in columns:
+            t.add_column(column, justify="right" if column in ("M", "C q'", "g", "C", "D") else "left")
         for e in report["engines"]:
             r = e["max_rel"]
             t.add_row(e["method"], e["engine"], f"{r['M']:.1e}", f"{r['h']:.1e}", f"{r['g']:.1e}",
-                      f"{r['C']:.1e}" if "C" in r else "-", "agree" if e["ok"] else "DISAGREE")
+                      f"{r['C']:.1e}" if "C" in r else "-", *((f"{r['D']:.1e}" if "D" in r else "-",) if friction
+                                                              else ()), "agree" if e["ok"] else "DISAGREE")
         console.print(t)
+        if report.get("armature"):
+            console.print("armature: the rotors' I_a on the diagonal of a (10.8), compared in M")
+        for engine, note in (friction or {}).items():
+            compared = " + ".join(note["compared"]) or "nothing"
+            left = (f"; left out: {' + '.join(note['left out'])} ({escape(note['why'])})" if note["left out"] else "")
+            console.print(f"friction D against {engine}: {compared}{left}")
     for name, why in report.get("engines_skipped", {}).items():
         console.print(f"{name}: left out ({escape(why)})")
     if report.get("constrained"):

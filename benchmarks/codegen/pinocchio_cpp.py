@@ -389,9 +389,12 @@ def _in_robot_coordinates(outputs: dict, states: EngineStates) -> dict:
 
 
 def _reference(engine, name: str, q, qd, qdd) -> np.ndarray:
-    """The Python engine's value of a function at one state, robot order, by the engine's own mapping."""
+    """The Python engine's value of a function at one state, robot order, by the engine's own mapping; the inverse
+    dynamics without the joints' friction, which the engine adds to ``rnea`` and the C++ ``rnea`` has not."""
     if name == "inverse_dynamics":
-        return engine.inverse_dynamics(q, qd, qdd)
+        friction = engine.joint_friction(q, qd)
+        tau = engine.inverse_dynamics(q, qd, qdd)
+        return tau if friction is None else tau - friction
     if name == "mass_matrix":
         return engine.mass_matrix(q)
     if name == "coriolis":

@@ -21,7 +21,9 @@ Pinocchio and kept as a test.  ``tree_cse`` — the elimination of repeated sube
 
 The printers' own choices stay visible in what the benchmark measures: symengine prints
 doubles with 15 significant digits (sympy with 17), sympy and symengine write integer
-powers as ``pow(x, k)``, casadi writes ``sq(x)`` as ``x*x``.
+powers as ``pow(x, k)``, casadi writes ``sq(x)`` as ``x*x``.  A joint's dry friction ``f_c sgn q̇`` is each
+printer's own sign: sympy's C ``((x > 0) - (x < 0))``, symengine's ``x == 0.0 ? 0.0 : …``, casadi's ``casadi_sign``;
+``numpy.sign`` in Python.
 """
 
 from __future__ import annotations
@@ -187,7 +189,7 @@ class SympyPrinter(_CSEPrinter):
 class SymEnginePrinter(_CSEPrinter):
     backend = "symengine"
     routes = {"c": "symengine.cse + symengine.ccode", "python": "symengine.cse + symengine's str (NumPy)"}
-    python_preamble = "from numpy import cos, sin\n\n\n"
+    python_preamble = "from numpy import cos, sign, sin\n\n\n"
 
     def cse(self, exprs):
 
@@ -259,7 +261,7 @@ class CasadiPrinter(Printer):
             text = _casadi_python(self._ca, self._function(terms, f, name), f, terms.n)
             parts.append(text)
             sizes[name] = len(text.encode())
-        return Source("from numpy import cos, sin\n\n\n" + "\n".join(parts), sizes)
+        return Source("from numpy import cos, sign, sin\n\n\n" + "\n".join(parts), sizes)
 
 
 def _casadi_body_bytes(source: str, symbol: str) -> int:
@@ -276,7 +278,7 @@ def _casadi_python(ca, fn, f: Function, n: int) -> str:
     """One NumPy line per instruction of ``fn`` (``w<slot>`` are casadi's work entries)."""
     binary = {ca.OP_ADD: "{} + {}", ca.OP_SUB: "{} - {}", ca.OP_MUL: "{} * {}", ca.OP_DIV: "{} / {}",
               ca.OP_POW: "{} ** {}", ca.OP_CONSTPOW: "{} ** {}"}
-    unary = {ca.OP_SIN: "sin({})", ca.OP_COS: "cos({})", ca.OP_NEG: "-{}", ca.OP_SQ: "{0} * {0}",
+    unary = {ca.OP_SIN: "sin({})", ca.OP_COS: "cos({})", ca.OP_SIGN: "sign({})", ca.OP_NEG: "-{}", ca.OP_SQ: "{0} * {0}",
              ca.OP_TWICE: "2.0 * {}", ca.OP_INV: "1.0 / {}", ca.OP_ASSIGN: "{}"}
     body = [f"    {a} = _as_states({a}, {n})" for a in f.inputs]
     body.append(f"    {f.output} = _empty({', '.join(f.inputs)}, {f.shape!r})")
@@ -296,7 +298,7 @@ def _casadi_python(ca, fn, f: Function, n: int) -> str:
             body.append(f"    w{o[0]} = " + unary[op].format(f"w{i[0]}"))
         else:
             raise ValueError(f"casadi operation {op} of {f.name} has no NumPy form here; formed expressions "
-                             "use + - * /, integer powers, sin and cos")
+                             "use + - * /, integer powers, sin, cos and sign")
     body.append(f"    return {f.output}")
     return "\n".join([f"def {f.name}({', '.join(f.inputs)}):", *body, "", ""])
 

@@ -23,6 +23,12 @@ skew-symmetric.  ``M`` is symmetric (checked by the reduction): its entries belo
 diagonal are the same expressions as those above, so each is evaluated once.
 
 A constrained robot (10.40) gives the functions of its tree: ``λ = 0``.
+
+Armature and joint friction.  The rotors' armature is on the diagonal of ``mass_matrix`` (it is in ``a``).  The
+joints' friction ``D_γ = f_v q̇^γ + f_c sgn q̇^γ`` (:func:`~eombench.methods.kinematics.joint_friction`, the
+model's, which the reduction checked the residuals carry) is in ``inverse_dynamics`` — the method's own
+residual — and nowhere else: ``τ = M q̈ + C q̇ + g + D(q̇)``.  ``coriolis`` is read off ``τ − D``
+(``½ ∂D/∂q̇ = ½ f_v`` is no Christoffel symbol), ``gravity`` is friction-free (``sgn 0 = 0``).
 """
 
 from __future__ import annotations
@@ -32,6 +38,7 @@ from dataclasses import dataclass, field
 
 from eombench.benchmarks.harness.canonical import inverse_dynamics, mass_and_gravity
 from eombench.methods.base import Formed
+from eombench.methods.kinematics import joint_friction
 
 FUNCTIONS = ("inverse_dynamics", "mass_matrix", "coriolis", "gravity")
 """The generated functions, in the order of the header."""
@@ -92,7 +99,9 @@ def evaluation_terms(formed: Formed) -> Terms:
                          for al in range(n)] for g in range(n)]       # [γ][α]
         else:
             half = b.constant(1) / 2
-            coriolis = [[half * e for e in row] for row in b.jacobian(tau, x.qd)]
+            friction = joint_friction(formed.robot, b, x.qd)                # C = ½ ∂(τ − D)/∂q̇
+            rigid = [t - friction[g] if g in friction else t for g, t in enumerate(tau)]
+            coriolis = [[half * e for e in row] for row in b.jacobian(rigid, x.qd)]
     symmetric = [mass[min(g, al)][max(g, al)] for g in range(n) for al in range(n)]
     functions = {
         "inverse_dynamics": tau,

@@ -11,6 +11,13 @@ with ``M = [a_αγ]`` (10.8), ``(C q̇)_γ = Σ_αβ Γ_αβ,γ q̇^α q̇^β`` 
 (Pinocchio, MuJoCo, PyBullet, Drake) that returns these three quantities at a state;
 the methods of :mod:`eombench.methods` are checked against them.
 
+Armature and joint friction (:class:`~eombench.robots.model.Joint`).  ``M`` is the engine's with the rotors'
+armature on its diagonal where the engine carries armature (an engine that cannot refuses the robot:
+:meth:`ReferenceEngine.limit_exceeded`); ``h`` stays ``C(q, q̇) q̇``, and the joints' friction is a term apart,
+:attr:`EngineResult.friction`, the torques ``D(q̇)`` the engine applies — of the kinds it has a force law for
+(:attr:`ReferenceEngine.friction_terms`: ``viscous`` ``f_v q̇``, ``dry`` ``f_c sgn q̇``), so that what is compared
+is like with like.
+
 Every engine reads the robot only through the meshless exporters
 (:func:`~eombench.robots.export.to_urdf`, :func:`~eombench.robots.export.to_mjcf`),
 so that all engines and all methods start from the same numbers.  Engines
@@ -49,12 +56,17 @@ class EngineResult:
     C : ndarray, shape (n, n), or None
         A Coriolis matrix built from Christoffel symbols (so that ``Ṁ − 2C`` is
         skew-symmetric), where the engine provides one.
+    friction : ndarray, shape (n,), or None
+        The joints' friction ``D(q̇)`` as the engine applies it (the parts of
+        :attr:`ReferenceEngine.friction_terms`), so that ``M q̈ + h + g + D = τ``; ``None`` for a robot
+        without friction or an engine with no friction law.
     """
 
     M: np.ndarray
     h: np.ndarray
     g: np.ndarray
     C: np.ndarray | None = None
+    friction: np.ndarray | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -137,6 +149,14 @@ class ReferenceEngine(abc.ABC):
     distribution: ClassVar[str]
     """The Python distribution that provides the engine (for its version)."""
 
+    friction_terms: ClassVar[tuple[str, ...]] = ()
+    """The joint friction the engine has a force law for, ``viscous`` (``f_v q̇``) and ``dry`` (``f_c sgn q̇``);
+    :meth:`joint_friction` gives those parts, and comparisons take the same parts of the model's."""
+
+    friction_left_out: ClassVar[str] = ""
+    """Why the engine has no force law for the friction not in :attr:`friction_terms`, in one clause (for the
+    reports)."""
+
     free_velocity: ClassVar[tuple[str, str]] = (BODY, BODY)
     """The axes of the engine's free-joint velocity: ``(linear, angular)``, each ``'world'`` or ``'body'``
     (:func:`~eombench.robots.floating.velocity_map`)."""
@@ -188,6 +208,11 @@ class ReferenceEngine(abc.ABC):
         """A Christoffel-consistent ``C(q, q̇)``, engine order; ``None`` if the engine has none."""
         return None
 
+    def _joint_friction(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray | None:
+        """The joints' friction forces ``D(q̇)`` the engine applies (its :attr:`friction_terms`), engine order
+        (a floating robot: the engine's velocities); ``None`` if it applies none."""
+        return None
+
     # -- the interface -------------------------------------------------------
     @classmethod
     def limit_exceeded(cls, robot: Robot) -> str | None:
@@ -221,6 +246,20 @@ class ReferenceEngine(abc.ABC):
         if self.robot.floating:
             return self._floating_terms(q, None, "g").g
         return self._to_robot_order(self._gravity_term(self._to_engine_order(q, "q")))
+
+    def joint_friction(self, q, qd) -> np.ndarray | None:
+        """The joints' friction ``D(q̇)`` as the engine applies it (:attr:`friction_terms`), robot order, so that
+        ``M q̈ + C q̇ + g + D = τ``; ``None`` for a robot without friction or an engine without a friction law.
+        A floating robot's is ``Tᵀ D_e`` of the engine's at ``v = T q̇`` (its free joint has none)."""
+        if not self.friction_terms or not (self.robot.has_joint_dynamics("damping")
+                                           or self.robot.has_joint_dynamics("friction")):
+            return None
+        if self.robot.floating:
+            q_e, v, T, _ = self.floating_state(q, qd)
+            D = self._joint_friction(q_e, v)
+            return None if D is None else T.T @ D
+        D = self._joint_friction(self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"))
+        return None if D is None else self._to_robot_order(D)
 
     def coriolis_matrix(self, q, qd) -> np.ndarray | None:
         """A Coriolis matrix with ``C(q, q̇) q̇`` equal to :meth:`velocity_term` and ``Ṁ − 2C``
@@ -270,11 +309,13 @@ class ReferenceEngine(abc.ABC):
         return self._configuration(position, rotation, joints), T @ qd, T, dT
 
     def evaluate(self, q, qd) -> EngineResult:
-        """All terms of (10.9) at ``(q, q̇)``."""
+        """All terms of (10.9) at ``(q, q̇)``, and the joints' friction there."""
+        friction = self.joint_friction(q, qd)
         if self.robot.floating:
-            return self._floating_terms(q, qd)
+            terms = self._floating_terms(q, qd)
+            return EngineResult(terms.M, terms.h, terms.g, terms.C, friction)
         return EngineResult(M=self.mass_matrix(q), h=self.velocity_term(q, qd), g=self.gravity_term(q),
-                            C=self.coriolis_matrix(q, qd))
+                            C=self.coriolis_matrix(q, qd), friction=friction)
 
     def constrained_dynamics(self, q, qd, tau) -> ConstrainedResult:
         """``q̈`` and the generalized reaction of the robot's constraints at a consistent state, under

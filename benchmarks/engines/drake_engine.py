@@ -13,6 +13,11 @@ coordinate ``k`` of the robot is Drake's ``GetJointByName(robot.joints[k].name).
 The parser reads strictly: what it would only warn about (an element it ignores) is a
 :class:`~eombench.robots.model.ModelError` in one line, not a silently different model.
 
+Armature and friction (:mod:`~eombench.benchmarks.engines.drake_plant`): the reflected inertia is in
+``CalcMassMatrix``; the joints' damping is Drake's joint damping, which ``CalcBiasTerm`` leaves out — the engine's
+:meth:`~.base.ReferenceEngine.joint_friction` is ``damping · v`` of each joint (``GetDampingVector``); Drake has
+no dry friction (:attr:`DrakeEngine.friction_terms` is ``viscous`` alone).
+
 Sign of gravity.  Drake writes its equations ``M v̇ + C(q, v) v = τ_g(q) + τ``: ``τ_g``, the
 generalized force of gravity, is on the right-hand side, so eombench's ``g`` (on the left of
 (10.9)) is ``−τ_g``.  Drake gives no Christoffel symbols (no Coriolis matrix here).
@@ -62,6 +67,8 @@ class DrakeEngine(ReferenceEngine):
 
     name = "drake"
     distribution = "drake"
+    friction_terms = ("viscous",)
+    friction_left_out = "MultibodyPlant has no joint friction (Drake's parser refuses <dynamics friction>)"
 
     def _load(self, robot: Robot) -> list[int]:
         try:
@@ -78,6 +85,10 @@ class DrakeEngine(ReferenceEngine):
             raise ModelError(f"Drake could not read the exported URDF: {what}", source=robot.name) from None
         self.context = self.plant.CreateDefaultContext()
         q_index, v_index = coordinate_indices(robot, self.plant)
+        self._damping = np.zeros(self.plant.num_velocities())            # each joint's damping, by its velocity
+        for joint in robot.joints[robot.base.coordinates if robot.floating else 0:]:
+            drake_joint = self.plant.GetJointByName(joint.name)
+            self._damping[drake_joint.velocity_start()] = drake_joint.GetDampingVector(self.context)[0]
         if not robot.floating:
             if q_index != v_index:
                 raise ModelError("Drake placed a joint's position and velocity at different indices",
@@ -113,6 +124,10 @@ class DrakeEngine(ReferenceEngine):
 
     def _gravity_term(self, q):
         return -self.plant.CalcGravityGeneralizedForces(self._at(q))      # g = −τ_g (module docstring)
+
+    def _joint_friction(self, q, qd):
+        """``damping · v``: Drake's joint damping (module docstring)."""
+        return self._damping * qd
 
     def _constrained_dynamics(self, q, qd, tau):
         raise ConstraintsUnsupported("drake does not solve constrained dynamics here (a continuous MultibodyPlant "

@@ -22,6 +22,12 @@ but Drake's parser warns about them when the root link is ``world`` (Drake's wor
 mass, and a massless ``<inertial>`` fails its re-expression as a central inertia), and a warning is
 an error for the engine (it parses strictly, so that nothing it reads differently goes unsaid).
 
+Armature and friction.  A joint's armature is in the URDF as Drake's rotor inertia (gear ratio 1, a
+``<transmission>``: :func:`~eombench.robots.export.to_urdf`), which Drake's ``CalcMassMatrix`` puts on the
+diagonal (its reflected inertia); ``<dynamics damping>`` is the joint's damping.  Drake's parser refuses
+``<dynamics friction>`` ("MultibodyPlant does not currently support non-zero joint friction"), so the URDF it is
+given has none (:func:`urdf_for_drake`): Drake has no dry friction.
+
 Nothing here recurses once per body, and nothing is larger than the URDF text: the engine takes
 chains of a thousand joints.  ``pydrake`` is imported where a plant is built, not with this module.
 """
@@ -32,7 +38,7 @@ import xml.etree.ElementTree as ET
 
 import numpy as np
 
-from eombench.robots.export import to_urdf
+from eombench.robots.export import DRAKE_NAMESPACE, to_urdf
 from eombench.robots.model import ModelError, Robot
 
 
@@ -48,13 +54,17 @@ def root_link(robot: Robot) -> str:
     return roots[0]
 
 
-def urdf_for_drake(urdf: str, root: str) -> str:
-    """``urdf`` with the ``<inertial>`` of the link ``root`` removed (see the module docstring)."""
+def urdf_for_drake(urdf: str, root: str | None) -> str:
+    """``urdf`` with the ``<inertial>`` of the link ``root`` removed and no joint's ``<dynamics friction>`` (see the
+    module docstring)."""
+    ET.register_namespace("drake", DRAKE_NAMESPACE)
     tree = ET.fromstring(urdf)
     for link in tree.iter("link"):
         if link.get("name") == root:
             for inertial in link.findall("inertial"):
                 link.remove(inertial)
+    for dynamics in tree.iter("dynamics"):
+        dynamics.set("friction", "0")
     return ET.tostring(tree, encoding="unicode")
 
 
@@ -64,7 +74,7 @@ def drake_urdf(robot: Robot) -> str:
     refuses a ``floating`` joint: "not supported by MultibodyPlant"); Drake's own free body is the trunk left
     unwelded, which :func:`plant_from_urdf` does for it."""
     urdf = to_urdf(robot, world=False) if robot.floating else to_urdf(robot)
-    return urdf_for_drake(urdf, root_link(robot)) if not robot.floating else urdf
+    return urdf_for_drake(urdf, None if robot.floating else root_link(robot))
 
 
 def plant_from_urdf(urdf: str, root: str, gravity, *, strict: bool = False, weld: bool = True,

@@ -16,9 +16,19 @@ about ``(1 − d)/d`` relative; ``q̈ = qacc`` and the generalized reaction ``qf
 
 MuJoCo's ``qfrc_bias`` is ``C(q, q̇) q̇ + g(q)``; splitting it with a gravity-free
 copy of the model avoids subtracting two large numbers.  The model comes from
-:func:`~eombench.robots.export.to_mjcf`: no geoms (so no contacts), no armature,
-damping, friction loss or limits, so MuJoCo adds nothing to (10.9); this is
-checked when the model is loaded.
+:func:`~eombench.robots.export.to_mjcf`: no geoms (so no contacts), no limits, no springs, so MuJoCo adds
+nothing to (10.9) but what the robot's joints carry; this is checked when the model is loaded.
+
+Armature and friction.  Each joint's ``armature`` is on the diagonal of ``qM`` (MuJoCo's reflected inertia, the
+model's ``I_a``).  Its ``damping`` is MuJoCo's passive force ``qfrc_passive = −f_v q̇`` (MuJoCo keeps it out of
+``qfrc_bias``): the engine's :meth:`~.base.ReferenceEngine.joint_friction` is ``−qfrc_passive``, so that
+``M q̈ + h + g + D = τ`` is MuJoCo's ``qM q̈ + qfrc_bias − qfrc_passive``.  Its ``frictionloss`` is not a force
+law: MuJoCo solves it as a constraint, with the contacts, a force within ``[−f_c, f_c]`` found with the
+accelerations (soft, by ``solref``/``solimp``), which appears in ``qfrc_constraint`` and in none of ``qM``,
+``qfrc_bias``, ``qfrc_passive``.  So the engine has no dry friction to compare (:attr:`friction_terms` is
+``viscous`` alone: eombench's ``f_c sgn q̇`` is compared with Pinocchio's), takes ``frictionloss`` out of its model
+(so that its constrained accelerations carry the bodies, the drives and the damping), and does not solve the
+constrained dynamics of a robot with dry friction (:class:`~.base.ConstraintsUnsupported`).
 
 Deep trees.  MuJoCo reads XML with a parser that stops at
 :data:`~eombench.robots.export.MUJOCO_XML_MAX_BODY_DEPTH` nested bodies, and MJCF nests one body per
@@ -34,7 +44,7 @@ import copy
 import mujoco
 import numpy as np
 
-from eombench.benchmarks.engines.base import ReferenceEngine
+from eombench.benchmarks.engines.base import ConstraintsUnsupported, ReferenceEngine
 from eombench.robots.export import MUJOCO_XML_MAX_BODY_DEPTH, body_depth, massless_bodies, to_mjcf, to_mjspec
 from eombench.robots.floating import BODY, WORLD, quaternion_wxyz
 from eombench.robots.model import ModelError, Robot
@@ -74,10 +84,15 @@ class MujocoEngine(ReferenceEngine):
 
     name = "mujoco"
     distribution = "mujoco"
+    friction_terms = ("viscous",)
+    """``damping`` is MuJoCo's passive force; ``frictionloss`` a constraint, not a force law (module docstring)."""
+    friction_left_out = "MuJoCo's frictionloss is a constraint solved with the contacts, not a force law"
 
     def _load(self, robot: Robot) -> list[int]:
         self.model = compile_model(robot)
         self.model.opt.gravity[:] = np.asarray(robot.gravity, dtype=float)
+        self._check_joint_dynamics(robot)
+        self.model.dof_frictionloss[:] = 0.0     # a constraint, not a force law: out of the engine (docstring)
         self.model_without_gravity = copy.copy(self.model)      # a deep copy (mj_copyModel)
         self.model_without_gravity.opt.gravity[:] = 0.0
         self.data = mujoco.MjData(self.model)
@@ -142,10 +157,10 @@ class MujocoEngine(ReferenceEngine):
             problems.append(f"nq = {m.nq}, nv = {m.nv} instead of {nq} and {robot.dof}")
         if m.ngeom:
             problems.append(f"{m.ngeom} geoms (contacts)")
-        for label, values in (("armature", m.dof_armature), ("damping", m.dof_damping),
-                              ("friction loss", m.dof_frictionloss)):
-            if np.any(values != 0):
-                problems.append(f"nonzero {label}")
+        if np.any(m.dof_frictionloss != 0):
+            problems.append("friction loss (a constraint)")
+        if np.any(m.jnt_stiffness != 0):
+            problems.append("joint stiffness (springs)")
         if np.any(m.jnt_limited):
             problems.append("joint limits")
         if np.any(getattr(m, "body_gravcomp", 0) != 0):
@@ -153,6 +168,22 @@ class MujocoEngine(ReferenceEngine):
         if problems:
             raise ModelError(f"MuJoCo's model would change the equations of motion: {', '.join(problems)}",
                              source=robot.name)
+
+    def _check_joint_dynamics(self, robot: Robot) -> None:
+        """MuJoCo's compiled armature, damping and friction loss are the robot's, joint for joint."""
+        m = self.model
+        for joint in robot.joints[robot.base.coordinates if robot.floating else 0:]:
+            try:
+                dof = int(m.joint(joint.name).dofadr[0])
+            except KeyError:
+                continue                      # named in _load's own check
+
+            for label, values, value in (("armature", m.dof_armature, joint.armature),
+                                         ("damping", m.dof_damping, joint.damping),
+                                         ("frictionloss", m.dof_frictionloss, joint.friction)):
+                if float(values[dof]) != float(value):
+                    raise ModelError(f"MuJoCo compiled {label} {float(values[dof])!r}, the model has {float(value)!r}",
+                                     source=robot.name, element=f"joint '{joint.name}'")
 
     def _forward(self, model, data, q, qd):
         data.qpos[:] = q
@@ -170,7 +201,14 @@ class MujocoEngine(ReferenceEngine):
     def _gravity_term(self, q):
         return self._forward(self.model, self.data, q, np.zeros(self.model.nv)).qfrc_bias.copy()
 
+    def _joint_friction(self, q, qd):
+        """``D = −qfrc_passive``: the joints' damping, MuJoCo's passive force (no springs: checked at loading)."""
+        return -self._forward(self.model, self.data, q, qd).qfrc_passive.copy()
+
     def _constrained_dynamics(self, q, qd, tau):
+        if self.robot.has_joint_dynamics("friction"):
+            raise ConstraintsUnsupported("mujoco: the robot's dry friction is MuJoCo's frictionloss, a constraint "
+                                         "solved with the equalities, not the force law f_c sgn q̇ of the methods")
         if not hasattr(self, "_constrained_model"):
             self._constrained_model = compile_model(self.robot, solref=STIFF_SOLREF, solimp=STIFF_SOLIMP)
             self._constrained_model.opt.gravity[:] = np.asarray(self.robot.gravity, dtype=float)

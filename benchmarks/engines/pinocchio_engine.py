@@ -16,6 +16,14 @@ dynamics ``forwardDynamics(q, v, τ, J, J̇ q̇)`` (it solves ``J q̈ = −J̇ q
 Pinocchio then contributes
 ``M`` and the bias, not the Jacobian.  The generalized reaction is ``J_pinᵀ λ_pin``.
 
+Armature and friction.  Pinocchio's URDF parser reads ``<dynamics damping friction>`` into ``model.damping`` and
+``model.friction`` (checked against the robot's when the model is built) and no rotor inertia; the engine sets
+``model.armature`` from the robot's joints, which ``crba`` puts on the diagonal of ``M`` and ``rnea`` multiplies
+by ``q̈`` (Pinocchio's reflected inertia).  Pinocchio's algorithms apply no friction: the engine's
+:meth:`~.base.ReferenceEngine.joint_friction` is the joint torques ``model.damping · v + model.friction ·
+sgn v`` of its fields (viscous and dry: :attr:`friction_terms`), :meth:`PinocchioEngine.inverse_dynamics` adds them
+to ``rnea``, and the constrained dynamics are driven by ``τ − D(q̇)``.
+
 The velocity term comes from a gravity-free model rather than from
 ``nonLinearEffects − g``, so that it is not the small difference of two large
 numbers when gravity dominates.  Both models share one ``pin.Data`` (a workspace
@@ -51,6 +59,8 @@ class PinocchioEngine(ReferenceEngine):
 
     name = "pinocchio"
     distribution = "pin"
+    friction_terms = ("viscous", "dry")
+    """``model.damping`` and ``model.friction`` as joint torques (module docstring)."""
 
     @classmethod
     def limit_exceeded(cls, robot: Robot) -> str | None:
@@ -66,6 +76,7 @@ class PinocchioEngine(ReferenceEngine):
 
     def _load(self, robot: Robot) -> list[int]:
         self.model = pin.buildModelFromXML(to_urdf(robot))
+        self._joint_dynamics(robot)
         self.model.gravity = pin.Motion(np.asarray(robot.gravity, dtype=float), np.zeros(3))
         self.model_without_gravity = self.model.copy()
         self.model_without_gravity.gravity = pin.Motion.Zero()
@@ -83,6 +94,21 @@ class PinocchioEngine(ReferenceEngine):
                                  element=f"joint '{joint.name}'")
             index.append(self.model.joints[self.model.getJointId(joint.name)].idx_v)
         return index
+
+    def _joint_dynamics(self, robot: Robot) -> None:
+        """``model.armature`` from the robot's joints; ``model.damping`` and ``model.friction`` as Pinocchio read them
+        from the URDF, checked to be the robot's."""
+        m = self.model
+        for joint in robot.joints[robot.base.coordinates if robot.floating else 0:]:
+            if not m.existJointName(joint.name):
+                continue                      # named in _load's own check
+            v = m.joints[m.getJointId(joint.name)].idx_v
+            m.armature[v] = float(joint.armature)
+            for label, read, value in (("damping", m.damping[v], joint.damping), ("friction", m.friction[v],
+                                                                                  joint.friction)):
+                if float(read) != float(value):
+                    raise ModelError(f"Pinocchio read {label} {float(read)!r} from the URDF, the model has "
+                                     f"{float(value)!r}", source=robot.name, element=f"joint '{joint.name}'")
 
     def _free_flyer(self, robot: Robot) -> list[int]:
         """The velocity indices of the free flyer (the exported URDF's ``floating`` joint): the trunk's linear,
@@ -120,16 +146,20 @@ class PinocchioEngine(ReferenceEngine):
     def _coriolis_matrix(self, q, qd):
         return pin.computeCoriolisMatrix(self.model, self.data, q, qd).copy()
 
+    def _joint_friction(self, q, qd):
+        """``model.damping · v + model.friction · sgn v``: the joint torques of Pinocchio's friction fields."""
+        return np.asarray(self.model.damping) * qd + np.asarray(self.model.friction) * np.sign(qd)
+
     def inverse_dynamics(self, q, qd, qdd) -> np.ndarray:
-        """``τ = M q̈ + C q̇ + g`` by ``pin.rnea`` (robot order); for a floating robot ``Tᵀ rnea(q_e, T q̇,
-        T q̈ + Ṫ q̇)``."""
+        """``τ = M q̈ + C q̇ + g + D(q̇)`` by ``pin.rnea`` and the joints' friction (robot order); for a floating
+        robot ``Tᵀ (rnea(q_e, T q̇, T q̈ + Ṫ q̇) + D_e)``."""
         if self.robot.floating:
             q_e, v, T, dT = self.floating_state(q, qd)
             a = T @ self._checked(qdd, "qdd") + dT @ self._checked(qd, "qd")
-            return T.T @ pin.rnea(self.model, self.data, q_e, v, a)
-        tau = pin.rnea(self.model, self.data, self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd"),
-                       self._to_engine_order(qdd, "qdd"))
-        return self._to_robot_order(tau)
+            return T.T @ (pin.rnea(self.model, self.data, q_e, v, a) + self._joint_friction(q_e, v))
+        q_e, v = self._to_engine_order(q, "q"), self._to_engine_order(qd, "qd")
+        tau = pin.rnea(self.model, self.data, q_e, v, self._to_engine_order(qdd, "qdd"))
+        return self._to_robot_order(tau + self._joint_friction(q_e, v))
 
     # -- constraints (10.40) ---------------------------------------------------
     def _joint_id(self, link: int) -> int:
@@ -149,6 +179,7 @@ class PinocchioEngine(ReferenceEngine):
         return models
 
     def _constrained_dynamics(self, q, qd, tau):
+        tau = tau - self._joint_friction(q, qd)          # Pinocchio applies no friction: the drives net of it
         if self.robot.floating and any(isinstance(c, JointCoupling) for c in self.robot.constraints):
             raise ConstraintsUnsupported("pinocchio: a floating robot's joint couplings have no rigid constraint "
                                          "model here (its KKT path takes the harness's J in its own coordinates)")

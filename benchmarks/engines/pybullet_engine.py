@@ -36,6 +36,13 @@ Floating bases.  PyBullet's dynamics commands take the joints only: for a body l
 free trunk with one hinge), so a floating robot is refused in one line
 (:meth:`PyBulletEngine.limit_exceeded`) and the other engines check it.
 
+Armature and friction.  Bullet's multibody has no rotor inertia: a robot with armature is refused in one line
+(:meth:`PyBulletEngine.limit_exceeded`), since its ``M`` would lack ``I_a``.  Its URDF importer reads
+``<dynamics damping friction>`` into each joint's ``jointDamping`` and ``jointFriction`` (``getJointInfo``), which
+``calculateInverseDynamics`` and ``calculateMassMatrix`` do not apply; the engine's
+:meth:`~.base.ReferenceEngine.joint_friction` is those as joint torques, ``jointDamping · q̇ + jointFriction ·
+sgn q̇`` (viscous and dry: what Bullet read from the file, to the last bit).
+
 Bullet's native code prints to the process's file descriptors (a build-time
 banner on import, warnings while loading and when it builds its dynamics tree);
 that output is collected and shown only when loading fails, so that ``--json``
@@ -152,13 +159,18 @@ class PyBulletEngine(ReferenceEngine):
 
     name = "pybullet"
     distribution = "pybullet"
+    friction_terms = ("viscous", "dry")
+    """``jointDamping`` and ``jointFriction`` as joint torques (module docstring)."""
 
     _client: int | None = None
 
     @classmethod
     def limit_exceeded(cls, robot: Robot) -> str | None:
-        """A robot of more coordinates than PyBullet's commands carry, or a floating robot (see the module
-        docstring)."""
+        """A robot of more coordinates than PyBullet's commands carry, a floating robot, or one with armature (see
+        the module docstring)."""
+        if robot.has_joint_dynamics("armature"):
+            return ("pybullet cannot take a joint's armature (the reflected inertia of its rotor): Bullet's multibody "
+                    "has no rotor inertia, so its calculateMassMatrix would lack I_a on the diagonal")
         if robot.floating:
             return ("pybullet does not take a floating base here: loaded with useFixedBase=False, its "
                     "calculateMassMatrix and calculateInverseDynamics still give the joints' terms only (measured "
@@ -211,6 +223,7 @@ class PyBulletEngine(ReferenceEngine):
             info = pybullet.getJointInfo(self.body, index, physicsClientId=self._client)
             joints[info[1].decode()] = (index, info[2])
         moving = sorted(index for index, kind in joints.values() if kind != pybullet.JOINT_FIXED)
+        self._damping, self._friction = np.zeros(robot.dof), np.zeros(robot.dof)
         dof_of_joint = {index: dof for dof, index in enumerate(moving)}
         if len(moving) != robot.dof:
             raise ModelError(f"PyBullet loaded {len(moving)} moving joints; expected {robot.dof}", source=robot.name)
@@ -220,6 +233,8 @@ class PyBulletEngine(ReferenceEngine):
                 raise ModelError(f"PyBullet's model has no {joint.type} joint of this name", source=robot.name,
                                  element=f"joint '{joint.name}'")
             coordinate.append(dof_of_joint[joints[joint.name][0]])
+            info = pybullet.getJointInfo(self.body, joints[joint.name][0], physicsClientId=self._client)
+            self._damping[coordinate[-1]], self._friction[coordinate[-1]] = info[6], info[7]
         return coordinate
 
     def _inverse_dynamics(self, q, qd, gravity) -> np.ndarray:
@@ -237,6 +252,10 @@ class PyBulletEngine(ReferenceEngine):
 
     def _gravity_term(self, q):
         return self._inverse_dynamics(q, np.zeros(self.dof), self._gravity)
+
+    def _joint_friction(self, q, qd):
+        """``jointDamping · q̇ + jointFriction · sgn q̇`` of what Bullet read from the URDF (module docstring)."""
+        return self._damping * qd + self._friction * np.sign(qd)
 
     def close(self) -> None:
         """Disconnect the physics client (safe to call twice)."""

@@ -5,6 +5,13 @@ used; otherwise they are read off the residuals symbolically on the method's
 backend: ``a_αγ = ∂E_γ/∂q̈^α``, ``Γ^s_αβ,γ = ½ ∂²E_γ/∂q̇^α∂q̇^β``,
 ``Q_γ = −E_γ(q, 0, 0, 0)``.  (:mod:`eombench.benchmarks.harness.reduction` has already
 checked that ``E`` has form (10.9), so these do not depend on ``q̇``, ``q̈``.)
+
+A robot with joint friction has ``E − D`` of form (10.9), ``D_γ = f_v q̇^γ + f_c sgn q̇^γ``
+(:func:`~eombench.methods.kinematics.joint_friction`; the reduction checks that ``D`` is the model's): the
+read-off above gives ``a``, ``Γ``, ``Q`` all the same — ``D`` is linear in ``q̇`` where it is smooth, so its second
+derivative is zero (``sgn`` has derivative zero on every backend), it vanishes at ``q̇ = 0`` (``sgn 0 = 0``), and
+it has no ``q̈`` — and :func:`mhg_terms` puts it in ``h``, every force that depends on ``q̇``:
+``M q̈ + h + g = τ`` with ``h = C q̇ + D``.
 """
 
 from __future__ import annotations
@@ -17,6 +24,7 @@ import sympy as sp
 from eombench import notation
 from eombench.graph import dag, sympy_reader
 from eombench.methods.base import MHG, Formed
+from eombench.methods.kinematics import joint_friction
 from eombench.methods.steps import for_display, rows_text
 
 
@@ -82,12 +90,16 @@ def inverse_dynamics(formed: Formed) -> list:
 
 
 def mhg_terms(formed: Formed) -> MHG:
-    """``M``, ``h = C(q, q̇) q̇``, ``g`` of a formed result, from its own equations (the ``mhg`` target).
+    """``M``, ``h = C(q, q̇) q̇ + D(q̇)``, ``g`` of a formed result, from its own equations (the ``mhg`` target):
+    ``M q̈ + h + g = τ``, with ``h`` every force that depends on ``q̇`` — the Coriolis and centrifugal forces and,
+    where the joints have friction, ``D_γ = f_v q̇^γ + f_c sgn q̇^γ`` (MuJoCo's ``qfrc_bias − qfrc_passive`` is
+    ``h + g``).
 
     A tool that forms them itself (:attr:`Formed.mhg`) gives its own.  What a method forms itself it gives
-    itself: ``M = aᵀ`` from its ``a``, ``h_γ = ΣΣ Γ_αβ,γ q̇^α q̇^β`` (10.9) from its ``Γ``, ``g = −Q`` (10.10) from
-    its ``Q``.  The rest is read off the inverse dynamics ``τ`` (:func:`inverse_dynamics`) on the method's backend:
-    ``M_γα = ∂τ_γ/∂q̈^α``, ``g_γ = τ_γ(q, 0, 0)`` and ``h_γ = τ_γ(q, q̇, 0) − g_γ``.
+    itself: ``M = aᵀ`` from its ``a``, ``h_γ = ΣΣ Γ_αβ,γ q̇^α q̇^β`` (10.9) from its ``Γ`` (and ``D`` of the model,
+    which the reduction checked its residuals carry), ``g = −Q`` (10.10) from its ``Q``.  The rest is read off the
+    inverse dynamics ``τ`` (:func:`inverse_dynamics`) on the method's backend: ``M_γα = ∂τ_γ/∂q̈^α``,
+    ``g_γ = τ_γ(q, 0, 0)`` and ``h_γ = τ_γ(q, q̇, 0) − g_γ``.
     """
     if formed.mhg is not None:
         return formed.mhg
@@ -99,6 +111,8 @@ def mhg_terms(formed: Formed) -> MHG:
             G = formed.christoffel
             h = [sum((G[al][be][k] * x.qd[al] * x.qd[be] for al in range(n) for be in range(n)
                       if not b.is_zero(G[al][be][k])), b.zero) for k in range(n)]
+            for k, drag in joint_friction(formed.robot, b, x.qd).items():        # h = C q̇ + D
+                h[k] = h[k] + drag
         else:
             h = [b.substitute(e, {s: b.zero for s in x.qdd}) - gk for e, gk in zip(tau, g)]
     return MHG(M, h, g)
@@ -179,6 +193,9 @@ def render(form: CanonicalForm, fmt: str = "text", title: str = "") -> str:
         if constraint:
             out["constraint_jacobian"] = {label: str(e) for label, e in constraint[0]}
             out["multiplier_terms"] = {label: str(e) for label, e in constraint[1]}
+        friction = friction_entries(form)
+        if friction:
+            out["friction"] = {notation.label("D", (g,)): str(e) for g, e in friction}
         return json.dumps(out, indent=2, ensure_ascii=False)
     graph = sympy_reader.from_sympy([e for _, _, e in entries])
     before, after = dag.count_operations(graph)
@@ -194,12 +211,16 @@ def render(form: CanonicalForm, fmt: str = "text", title: str = "") -> str:
         if constraint:
             lines += [r"\begin{align*}"] + [f"{latex} &= {sp.latex(for_display(e))} \\\\"
                                               for latex, e in constraint[2]] + [r"\end{align*}"]
+        friction = friction_entries(form)
+        if friction:
+            lines += [r"\begin{align*}"] + [f"{notation.latex_label('D', (g,))} &= {sp.latex(for_display(e))} \\\\"
+                                              for g, e in friction] + [r"\end{align*}"]
         return "\n".join(["% " + h for h in head if h] + lines)
     labels = [" = ".join(notation.label(symbol, *twin) for twin in _twins(symbol, groups))
               for symbol, groups, _ in entries]
-    tail = []
+    tail = _friction_lines(form)
     if constraint:
-        tail = ["", "(10.40): + λ_ν ∂f^ν/∂q^γ on the right; the constraint Jacobian J_νγ = ∂f^ν/∂q^γ as the method "
+        tail += ["", "(10.40): + λ_ν ∂f^ν/∂q^γ on the right; the constraint Jacobian J_νγ = ∂f^ν/∂q^γ as the method "
                     "formed it (−∂E_γ/∂λ_ν), rows " + rows_text(form.formed.robot)]
         tail += [f"{label} = {e}" for label, e in constraint[0]]
         tail += ["", "multiplier terms of each equation, Q^r_γ = Σ_ν λ_ν J_νγ (the reaction of the cut):"]
@@ -207,6 +228,21 @@ def render(form: CanonicalForm, fmt: str = "text", title: str = "") -> str:
     if before > LARGE:
         return "\n".join(head + dag.to_program(graph, labels) + tail)
     return "\n".join(head + [f"{label} = {e}" for label, (_, _, e) in zip(labels, entries)] + tail)
+
+
+def friction_entries(form: CanonicalForm) -> list[tuple[int, object]]:
+    """``(γ, sympy expression)`` of each joint's friction ``D_γ = f_v q̇^γ + f_c sgn q̇^γ`` of the model (what
+    the reduction checked the method's residuals carry besides form (10.9)), ``γ`` 0-based; empty without."""
+    b, x = form.formed.backend, form.formed.coordinates
+    return [(g, b.to_sympy(e)) for g, e in sorted(joint_friction(form.formed.robot, b, x.qd).items())]
+
+
+def _friction_lines(form: CanonicalForm) -> list[str]:
+    entries = friction_entries(form)
+    if not entries:
+        return []
+    return (["", "the joints' friction (10.10), non-potential: Σ a q̈ + ΣΣ Γ q̇ q̇ + D = Q + τ, D_γ = f_v q̇^γ + "
+                 "f_c sgn q̇^γ (sgn 0 = 0):"] + [f"{notation.label('D', (g,))} = {e}" for g, e in entries])
 
 
 def _constraint_entries(form: CanonicalForm):

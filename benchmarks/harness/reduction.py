@@ -24,6 +24,18 @@ probes are rationals, and a test passes only with exact equality — a false
 "equal" has vanishing probability (Schwartz–Zippel).  Derivatives in ``q`` (for
 the Christoffel identity (8.20) and ``Ṁ − 2C``) are exact too, by forward-mode
 dual numbers on the same graph.
+
+Joint friction.  A robot whose joints have friction (:attr:`~eombench.robots.model.Joint.damping`,
+:attr:`~eombench.robots.model.Joint.friction`) has residuals with the non-potential generalized force
+``−Q^f_γ = D_γ(q̇) = f_v q̇^γ + f_c sgn q̇^γ`` (10.10) of its own coordinate: linear in ``q̇`` and not polynomial,
+so not of form (10.9) as it stands.  The harness forms ``D`` itself from the model
+(:func:`~eombench.methods.kinematics.joint_friction`, on the method's backend), evaluates it at the same probes
+and takes it off: every test above runs on ``E − D``, exactly, and ``a``, ``Γ^s``, ``Q`` are read off ``E − D``.
+So what is checked exactly is that the method's friction is the model's to the last term — a method that
+leaves it out, puts it on another coordinate or gets its sign wrong leaves a term linear in ``q̇`` (or not even
+in ``q̇``) that the tests name — and what is read off is ``a`` (with the rotors' armature on its diagonal),
+``Γ`` and ``Q`` of gravity.  ``sgn`` is exact at a rational and zero at 0, so ``Q = −E(q, 0, 0)`` and the dual
+numbers in ``q`` never see the friction.
 """
 
 from __future__ import annotations
@@ -37,6 +49,7 @@ import numpy as np
 
 from eombench.graph import dag
 from eombench.methods.base import Formed
+from eombench.methods.kinematics import joint_friction
 from eombench.notation import label
 from eombench.robots.assembly import constraint_graph, numerics
 from eombench.robots.constraints import row_labels
@@ -325,19 +338,25 @@ def _read_off(E: np.ndarray, probes: _ProbeSet, n: int) -> Canonical:
     return Canonical(a=a, gamma=gamma, Q=-E0.T)
 
 
+FRICTION_TAKEN_OFF = " besides the joints' friction D = f_v q̇ + f_c sgn q̇ (10.10)"
+"""What the names of the tests in ``q̇`` say for a robot with joint friction: the tests ran on ``E − D``."""
+
+
 def _structure_checks(name: str, E: np.ndarray, probes: _ProbeSet, canonical: Canonical, points,
-                      n: int, tolerance: float | None = None) -> list[Check]:
+                      n: int, tolerance: float | None = None, friction: bool = False) -> list[Check]:
     """The derivative tests of form (10.9) on residual values ``E[γ, state, probe]``: exact
     equality in exact mode; in float mode (``tolerance``) each test quantity must be below
-    ``tolerance`` times the largest ``|E|`` at that state."""
+    ``tolerance`` times the largest ``|E|`` at that state.  ``friction``: ``E`` is ``E − D`` of a robot with joint
+    friction (:func:`friction_graph`), and the tests in ``q̇`` say so."""
     ix = probes.index
+    besides = FRICTION_TAKEN_OFF if friction else ""
     P = lambda key: E[:, :, ix[key]]  # noqa: E731
     E0 = P("0")
     tests = [
         ("affine in q̈ (∂²E/∂q̈² = 0)", P("2w") - 2 * P("w") + E0),
         ("no q̇·q̈ terms (∂²E/∂q̈∂q̇ = 0)", P("v,w") - P("v") - P("w") + E0),
-        ("no term linear in q̇ (∂E/∂q̇ = 0 at q̇ = 0)", P("v") - P("-v")),
-        ("quadratic in q̇ (∂³E/∂q̇³ = 0)", P("2v") - 4 * P("v") + 3 * E0),
+        ("no term linear in q̇ (∂E/∂q̇ = 0 at q̇ = 0)" + besides, P("v") - P("-v")),
+        ("quadratic in q̇ (∂³E/∂q̇³ = 0)" + besides, P("2v") - 4 * P("v") + 3 * E0),
         ("drives enter as −τ (∂E/∂τ = −I)", P("u") - E0 + probes.tau[ix["u"]][:, None].astype(object)),
     ]
     if canonical is not None:
@@ -501,7 +520,8 @@ def own_mhg_check(formed: Formed, points: ExactPoints, n: int, reduced: Canonica
     """The method's own ``M``, ``h``, ``g`` (:attr:`Formed.mhg`) against the reduction ``reduced`` (of these
     equations, or of the same method's :meth:`~eombench.methods.base.FormationMethod._form` where ``formed`` came
     by another route), exactly: ``M_γα = a_αγ``, ``h_γ = ΣΣ Γ^s_αβ,γ q̇^α q̇^β`` at a random rational ``q̇``
-    with no zero component, ``g_γ = −Q_γ``."""
+    with no zero component, ``g_γ = −Q_γ``; with joint friction ``h_γ = ΣΣ Γ^s_αβ,γ q̇^α q̇^β + D_γ(q̇)``, the
+    model's ``D`` (``h`` is every force that depends on ``q̇``: ``M q̈ + h + g = τ``)."""
     zero = _rational(0)
     terms = formed.mhg
     graph = formed.backend.graph([e for row in terms.M for e in row] + list(terms.h) + list(terms.g))
@@ -511,6 +531,8 @@ def own_mhg_check(formed: Formed, points: ExactPoints, n: int, reduced: Canonica
     probes = _ProbeSet(np.array([r], dtype=object), rest, rest.copy(), {},
                        np.zeros((1, m), dtype=object) + zero if m else None)
     out = _evaluate_exact(graph, points, probes, n)[:, :, 0]          # (n² + 2n, S)
+    friction = friction_graph(formed)
+    D = _evaluate_exact(friction, points, probes, n)[:, :, 0] if friction is not None else None     # (n, S)
     for s in range(points.count):
         for g in range(n):
             for al in range(n):
@@ -519,10 +541,13 @@ def own_mhg_check(formed: Formed, points: ExactPoints, n: int, reduced: Canonica
                                  f"M[{g},{al}] is {float(out[g * n + al, s]):.17g}, a[{al},{g}] of the reduction "
                                  f"{float(reduced.a[s, al, g]):.17g} at {points.describe(s)}")
             expected = sum((reduced.gamma[s, al, be, g] * r[al] * r[be] for al in range(n) for be in range(n)), zero)
+            if D is not None:
+                expected = expected + D[g, s]
             if out[n * n + g, s] != expected:
                 return Check(formed.method, name, False,
                              f"h[{g}] at a random q̇ is {float(out[n * n + g, s]):.17g}, ΣΣ Γ q̇ q̇ of the reduction "
-                             f"{float(expected):.17g} at {points.describe(s)}")
+                             f"{'(+ the joint friction D) ' if D is not None else ''}{float(expected):.17g} at "
+                             f"{points.describe(s)}")
             if out[n * n + n + g, s] != -reduced.Q[s, g]:
                 return Check(formed.method, name, False,
                              f"g[{g}] is {float(out[n * n + n + g, s]):.17g}, −Q[{g}] of the reduction "
@@ -542,6 +567,22 @@ def _compare(label_a: str, label_b: str, x: Canonical, y: Canonical, points: Exa
                     first = (f"{entry} at {points.describe(s)}: {label_a} gives {float(p):.17g}, "
                              f"{label_b} {float(r):.17g}")
     return (not first), worst, first
+
+
+def has_friction(robot) -> bool:
+    """Whether any joint of ``robot`` has viscous or dry friction (its residuals carry ``D(q̇)``)."""
+    return robot.has_joint_dynamics("damping") or robot.has_joint_dynamics("friction")
+
+
+def friction_graph(formed: Formed) -> dag.Graph | None:
+    """The graph of the model's joint friction ``D_γ = f_v q̇^γ + f_c sgn q̇^γ``, one output per coordinate (zero
+    where the joint has none), on ``formed``'s backend and in its symbols (:func:`~eombench.methods.kinematics.
+    joint_friction`); ``None`` for a robot without friction."""
+    robot, b = formed.robot, formed.backend
+    if not has_friction(robot):
+        return None
+    D = joint_friction(robot, b, formed.coordinates.qd)
+    return b.graph([D.get(g, b.zero) for g in range(robot.dof)])
 
 
 EXACTLY_EVALUABLE = "exactly evaluable (polynomial in q̇, q̈, τ; revolute q only inside sin, cos)"
@@ -579,8 +620,12 @@ def reduce_formed(formed: Formed, points: ExactPoints, seed: int = 0) -> Reducti
         E = _evaluate_exact(graph, points, probes, n)
     except dag.NotExact:
         return Reduction(name, [_inexact_check(formed, points, n)])
+    friction = friction_graph(formed)
+    if friction is not None:                     # E − D: the model's joint friction taken off (module docstring)
+        E = E - _evaluate_exact(friction, points, probes, n)
     canonical = _read_off(E, probes, n)
-    result = Reduction(name, _structure_checks(name, E, probes, canonical, points, n), canonical)
+    result = Reduction(name, _structure_checks(name, E, probes, canonical, points, n, friction=friction is not None),
+                       canonical)
     if probes.lam is not None:
         result.checks.append(_multiplier_check(name, E, probes, constraint_jacobian_exact(formed.robot, points),
                                                points, row_labels(formed.robot)))
@@ -697,7 +742,7 @@ def float_reduction(formed: Formed, q_states: np.ndarray, tolerance: float = 1e-
     E = _float_residuals(formed, q_states, probes, graph=graph)
     canonical = _read_off(E, probes, n)
     checks = _structure_checks(formed.method, E, probes, canonical, FloatStates(np.asarray(q_states, dtype=float)),
-                               n, tolerance=tolerance)
+                               n, tolerance=tolerance, friction=has_friction(formed.robot))
     checks += _float_multiplier_checks(formed, E, probes, q_states, tolerance)
     return canonical, checks
 
@@ -729,7 +774,8 @@ def float_structure_and_tau(formed: Formed, q_states: np.ndarray, tolerance: flo
     E, tau = (_float_residuals(formed, q_states, probes, graph=graph, rates=rates) if rates is not None else
               (_float_residuals(formed, q_states, probes, graph=graph), None))
     checks = (_structure_checks(formed.method, E, probes, None, FloatStates(np.asarray(q_states, dtype=float)), n,
-                                tolerance=tolerance) + _float_multiplier_checks(formed, E, probes, q_states, tolerance))
+                                tolerance=tolerance, friction=has_friction(formed.robot))
+              + _float_multiplier_checks(formed, E, probes, q_states, tolerance))
     return checks, tau
 
 
@@ -743,8 +789,9 @@ def float_canonical(formed: Formed, q_states: np.ndarray, parameters: dict | Non
 
 def _float_residuals(formed: Formed, q_states: np.ndarray, probes: _ProbeSet, parameters: dict | None = None,
                      graph: dag.Graph | None = None, rates: tuple[np.ndarray, np.ndarray] | None = None):
-    """Residual values ``E[γ, state, probe]`` in float64; with ``rates`` (:func:`float_structure_and_tau`) also
-    ``(E, τ[s, γ])`` at the states' own ``q̇``, ``q̈`` with ``τ = λ = 0``, in the same evaluation."""
+    """Residual values ``E[γ, state, probe]`` in float64, the model's joint friction taken off (``E − D``, the module
+    docstring); with ``rates`` (:func:`float_structure_and_tau`) also ``(E, τ[s, γ])`` at the states' own ``q̇``,
+    ``q̈`` with ``τ = λ = 0``, in the same evaluation (the whole inverse dynamics, friction included)."""
     n = formed.robot.dof
     graph = graph or formed.backend.graph(formed.residuals)
     S, K = q_states.shape[0], probes.count
@@ -765,6 +812,10 @@ def _float_residuals(formed: Formed, q_states: np.ndarray, probes: _ProbeSet, pa
     out = graph.evaluate(values, "float")
     both = np.array([np.broadcast_to(np.asarray(o, dtype=float), (S * K + extra,)) for o in out])
     E = both[:, :S * K].reshape(len(out), S, K)
+    friction = friction_graph(formed)
+    if friction is not None:
+        D = friction.evaluate({k: v[:S * K] if np.ndim(v) else v for k, v in values.items()}, "float")
+        E = E - np.array([np.broadcast_to(np.asarray(d, dtype=float), (S * K,)) for d in D]).reshape(n, S, K)
     if rates is None:
         return E
     return E, both[:, S * K:].T

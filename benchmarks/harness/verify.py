@@ -11,6 +11,15 @@ the engine states.  The parent compares methods pairwise (exactly) and each
 method with Pinocchio, MuJoCo and PyBullet (``M``, ``C q̇``, ``g``; and ``C``
 itself against Pinocchio's Christoffel-consistent Coriolis matrix).
 
+A robot whose joints have armature or friction (:class:`~eombench.robots.model.Joint`): the rotors' armature is
+in every method's ``a`` and so in the ``M`` compared with each engine's (an engine without armature, PyBullet,
+is left out, said why); the joints' friction ``D = f_v q̇ + f_c sgn q̇`` is checked exactly in each method's
+residuals against the model's (:mod:`~eombench.benchmarks.harness.reduction`), and the engines' ``D`` is compared
+with the model's, part by part: the parts each engine has a force law for
+(:attr:`~eombench.benchmarks.engines.base.ReferenceEngine.friction_terms`) — MuJoCo's ``frictionloss`` is a
+constraint, not a force law, so MuJoCo's dry friction is left out, and so is Drake's (it has none) — and the
+report's ``friction`` says, per engine, what was compared and what was left out.
+
 A constrained robot (closed loops, coupled joints; form (10.40)) gets, besides: in the child, the exact
 check that the multiplier terms are ``−λ_ν ∂f^ν/∂q^γ`` (in the reduction), and at consistent states the
 KKT forward dynamics ``q̈``, ``λ`` from the method's ``M``, ``h``, ``g``, that the reactions do no work,
@@ -148,6 +157,27 @@ def run_method(method_name: str, robot, points, q_states, *, timeout: float, bac
     return outcome
 
 
+FRICTION_PARTS = {"viscous": "f_v q̇", "dry": "f_c sgn q̇"}
+"""The parts of a joint's friction, by the names of :attr:`~eombench.benchmarks.engines.base.ReferenceEngine.
+friction_terms`."""
+
+
+def friction_notes(robot, engine_names) -> dict:
+    """For a robot with joint friction, per engine: the parts of ``D`` compared with the model's and those left
+    out, with why (the engine has no force law for them); ``{}`` without friction."""
+    present = [part for part, key in (("viscous", "damping"), ("dry", "friction")) if robot.has_joint_dynamics(key)]
+    if not present:
+        return {}
+    notes = {}
+    for name in engine_names:
+        engine = get_engine(name)
+        left = [part for part in present if part not in engine.friction_terms]
+        notes[name] = {"compared": [FRICTION_PARTS[p] for p in present if p in engine.friction_terms],
+                       "left out": [FRICTION_PARTS[p] for p in left],
+                       **({"why": engine.friction_left_out or f"{name} has no such force law"} if left else {})}
+    return notes
+
+
 def _engine_values(robot, states, engine_names):
 
     values = {}
@@ -160,18 +190,25 @@ def _engine_values(robot, states, engine_names):
     return values
 
 
-def _method_vs_engine(numeric: reduction.Canonical, states, results) -> dict:
-    """Largest relative differences of ``M``, ``C q̇``, ``g`` (and ``C``) over the states."""
+def _method_vs_engine(numeric: reduction.Canonical, states, results, robot=None, friction_terms=()) -> dict:
+    """Largest relative differences of ``M``, ``C q̇``, ``g`` (and ``C``) over the states; and, for a robot with
+    joint friction, of the model's ``D`` (the parts ``friction_terms`` of the engine: the method's friction was
+    checked exactly to be the model's) against the engine's (``D``)."""
     worst = {"M": 0.0, "h": 0.0, "g": 0.0}
-    worst_C = None
+    worst_C = worst_D = None
     ours = numeric.engine_terms([qd for _, qd, _ in states])
     for s, ref in enumerate(results):
         for term in ("M", "h", "g"):
             worst[term] = max(worst[term], relative_difference(ours[term][s], getattr(ref, term)))
         if ref.C is not None:
             worst_C = max(worst_C or 0.0, relative_difference(ours["C"][s], ref.C))
+        if ref.friction is not None and robot is not None:
+            D = robot.friction_forces(states[s][1], viscous="viscous" in friction_terms, dry="dry" in friction_terms)
+            worst_D = max(worst_D or 0.0, relative_difference(D, ref.friction))
     if worst_C is not None:
         worst["C"] = worst_C
+    if worst_D is not None:
+        worst["D"] = worst_D
     return worst
 
 
@@ -213,9 +250,10 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
         if progress:
             progress("evaluating the engines")
         refs = _engine_values(robot, sampled, engines)
+        numeric_robot = robot.numeric()
         for o in formed:
             for name, results in refs.items():
-                worst = _method_vs_engine(o.numeric, sampled, results)
+                worst = _method_vs_engine(o.numeric, sampled, results, numeric_robot, get_engine(name).friction_terms)
                 max_rel = max(worst.values())
                 engine_rows.append({"method": o.method, "engine": name, "max_rel_error": max_rel,
                                     "max_rel": worst, "ok": bool(max_rel <= tol)})
@@ -239,6 +277,8 @@ def verify(robot, methods: list[str] | None = None, *, states: int = 10, exact_s
         "engines": engine_rows,
         "identities": identities,
         **({"engines_skipped": skipped} if skipped else {}),
+        **({"friction": notes} if (notes := friction_notes(robot, engines)) else {}),
+        **({"armature": "in a, and so in each engine's M"} if robot.has_joint_dynamics("armature") else {}),
     }
     if constrained_report is not None:
         report["constrained"] = constrained_report
@@ -307,7 +347,7 @@ def failures(report: dict) -> list[str]:
             out.append(f"methods '{p['a']}' and '{p['b']}' disagree: {p['detail']}")
     for e in report["engines"]:
         if not e["ok"]:
-            parts = ", ".join(f"{k} {v:.3g}" for k, v in e["max_rel"].items())
+            parts = ", ".join(f"{k} {v:.3g}" for k, v in e["max_rel"].items())   # D: the joints' friction
             out.append(f"method '{e['method']}' disagrees with {e['engine']} beyond tol {report['tol']:g}: {parts}")
     constrained = report.get("constrained") or {}
     for r in constrained.get("methods", []):

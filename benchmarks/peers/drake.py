@@ -73,7 +73,7 @@ from eombench.benchmarks.engines.drake_plant import (
     root_link,
 )
 from eombench.benchmarks.peers.base import Peer
-from eombench.graph.dag import ADD, CONST, MUL, POW, SIN, SYM
+from eombench.graph.dag import ADD, CONST, COS, MUL, POW, SIGN, SIN, SYM
 from eombench.methods.backends import get_backend
 from eombench.methods.base import MHG, Formed
 from eombench.methods.kinematics import coordinates
@@ -137,7 +137,7 @@ def to_drake(graph) -> list:
     node built once (a sum or a product of ``n`` arguments by ``n − 1`` of Drake's operators): the floor of a Drake
     row (:mod:`eombench.benchmarks.runner.floor_cell`)."""
     # Drake is optional (the peers extra): its absence makes its rows unavailable
-    from pydrake.symbolic import Expression, Variable, cos, pow, sin
+    from pydrake.symbolic import Expression, Variable, cos, if_then_else, pow, sin
 
     built: list = [None] * graph.size
     for k, (op, a, v) in enumerate(zip(graph.op, graph.args, graph.value)):
@@ -154,8 +154,14 @@ def to_drake(graph) -> list:
             built[k] = pow(built[a[0]], float(v))
         elif op == SIN:
             built[k] = sin(built[a[0]])
-        else:
+        elif op == COS:
             built[k] = cos(built[a[0]])
+        elif op == SIGN:                                      # Drake has no sign: sgn x = (x > 0) − (x < 0)
+            x = built[a[0]]
+            built[k] = if_then_else(x > 0, Expression(1.0), Expression(0.0)) - if_then_else(
+                x < 0, Expression(1.0), Expression(0.0))
+        else:  # pragma: no cover
+            raise ValueError(f"unknown node type {op}")
     return [built[o] for o in graph.outputs]
 
 

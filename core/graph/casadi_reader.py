@@ -41,7 +41,7 @@ import casadi as ca
 import numpy as np
 
 from eombench.graph import compiled
-from eombench.graph.dag import ADD, CONST, COS, MUL, POW, SIN, SYM, Graph, GraphBuilder
+from eombench.graph.dag import ADD, CONST, COS, MUL, POW, SIGN, SIN, SYM, Graph, GraphBuilder
 
 SAMPLE = 256          # instructions checked against casadi's accessors besides the first and last
 
@@ -221,7 +221,7 @@ def graph_of_function(ca, f, names: list[str], n_outputs: int) -> Graph | None:
     rows, constants = read
     op, i0, i1, i2 = (np.ascontiguousarray(rows[:, j]) for j in range(4))
 
-    supported = {ca.OP_ADD, ca.OP_MUL, ca.OP_SUB, ca.OP_SIN, ca.OP_COS, ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST,
+    supported = {ca.OP_ADD, ca.OP_MUL, ca.OP_SUB, ca.OP_SIN, ca.OP_COS, ca.OP_SIGN, ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST,
                  ca.OP_NEG, ca.OP_TWICE, ca.OP_DIV, ca.OP_INV, ca.OP_SQ, ca.OP_CONSTPOW, ca.OP_POW}
     if not np.isin(op, list(supported)).all():
         return None
@@ -278,7 +278,7 @@ def graph_of_function(ca, f, names: list[str], n_outputs: int) -> Graph | None:
         k = op == ca.OP_SUB                            # a − b: (−1)·b, then a + that
         put(k, MUL, minus_one, of_slot(i2[k]))
         put(k, ADD, of_slot(i1[k]), start[k], offset=1)
-        for code, op_kind in ((ca.OP_SIN, SIN), (ca.OP_COS, COS)):
+        for code, op_kind in ((ca.OP_SIN, SIN), (ca.OP_COS, COS), (ca.OP_SIGN, SIGN)):
             k = op == code
             put(k, op_kind, of_slot(i1[k]))
         k = op == ca.OP_INPUT
@@ -432,6 +432,8 @@ def to_casadi(graph: Graph) -> list:
             built[k] = power(built[a[0]], float(v))
         elif op == SIN:
             built[k] = sin(built[a[0]])
+        elif op == SIGN:
+            built[k] = ca.sign(built[a[0]])
         else:
             built[k] = cos(built[a[0]])
     return [built[o] for o in graph.outputs]
@@ -457,7 +459,7 @@ def _casadi_walk(ca, f, names: list[str], n_outputs: int) -> Graph:
     # (this loop runs once per instruction: millions for a large canonical form)
     instruction_id, instruction_input, instruction_output = _casadi_instruction_readers(ca)
     binary = {ca.OP_ADD: ADD, ca.OP_MUL: MUL}
-    unary = {ca.OP_SIN: SIN, ca.OP_COS: COS}
+    unary = {ca.OP_SIN: SIN, ca.OP_COS: COS, ca.OP_SIGN: SIGN}
     OP_INPUT, OP_OUTPUT, OP_CONST, OP_SUB, OP_NEG, OP_TWICE, OP_DIV, OP_INV, OP_SQ, OP_CONSTPOW, OP_POW = (
         ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST, ca.OP_SUB, ca.OP_NEG, ca.OP_TWICE, ca.OP_DIV, ca.OP_INV, ca.OP_SQ,
         ca.OP_CONSTPOW, ca.OP_POW)
@@ -493,7 +495,7 @@ def _casadi_walk(ca, f, names: list[str], n_outputs: int) -> Graph:
             work[o[0]] = node(POW, (work[i[0]],), builder.value[work[i[1]]])
         else:
             raise ValueError(f"cannot put the casadi operation {op} in an expression graph; "
-                             "formed expressions may use + - * /, integer powers, sin and cos")
+                             "formed expressions may use + - * /, integer powers, sin, cos and sign")
     return builder.graph(outputs)
 
 

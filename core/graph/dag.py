@@ -37,8 +37,12 @@ try:  # exact rationals: gmpy2 is ~10x faster than fractions
 except ImportError:  # pragma: no cover
     _rational = Fraction
 
-SYM, CONST, ADD, MUL, POW, SIN, COS = range(7)
-OP_NAMES = {SYM: "symbol", CONST: "constant", ADD: "add", MUL: "mul", POW: "pow", SIN: "sin", COS: "cos"}
+SYM, CONST, ADD, MUL, POW, SIN, COS, SIGN = range(8)
+OP_NAMES = {SYM: "symbol", CONST: "constant", ADD: "add", MUL: "mul", POW: "pow", SIN: "sin", COS: "cos",
+            SIGN: "sign"}
+"""``SIGN`` is ``sgn x`` (−1, 0 or 1), the dry friction of a joint (``f_c sgn q̇``,
+:func:`eombench.methods.kinematics.joint_friction`): exact at a rational, and of derivative zero wherever it has
+one (dual numbers carry a zero tangent through it)."""
 
 
 class NotExact(ValueError):
@@ -146,8 +150,10 @@ class Graph:
                     V[nodes] = np.float_power(V[flat], exponents)
                 elif kind == SIN:
                     V[nodes] = np.sin(V[flat])
-                else:
+                elif kind == COS:
                     V[nodes] = np.cos(V[flat])
+                else:
+                    V[nodes] = np.sign(V[flat])
         return [V[o] for o in self.outputs]
 
     def to_json(self) -> dict:
@@ -187,8 +193,9 @@ class Graph:
             ``"float"`` (float64), ``"exact"`` (rationals; every constant must be
             rational and every trig argument a symbol listed in ``cos_sin``),
             ``"mp"`` (mpmath numbers at the current ``mpmath.mp.prec``), or an
-            algebra's own ``(sin, cos)`` (float constants; e.g. ``(casadi.sin, casadi.cos)`` with ``SX``
-            values rebuilds the graph as a CasADi expression).
+            algebra's own ``(sin, cos)`` or ``(sin, cos, sign)`` (float constants; e.g. ``(casadi.sin, casadi.cos,
+            casadi.sign)`` with ``SX`` values rebuilds the graph as a CasADi expression; the sign is needed for a
+            graph with ``SIGN`` nodes).
         cos_sin
             exact mode: symbol name -> (cos, sin) arrays of rationals, e.g. from
             the rational parametrisation of the unit circle.
@@ -206,7 +213,7 @@ class Graph:
             lift = lambda c: mpmath.mpf(c.numerator) / c.denominator if isinstance(c, Fraction) else mpmath.mpf(c)  # noqa: E731
         else:
             lift = float
-        sin, cos = _trig(number)
+        sin, cos = _trig(number)[:2]
         vals: list = [None] * self.size
         dots: list | None = [None] * self.size if tangents is not None else None
         few = number == "float" and _points(values) <= FREE_AFTER_POINTS
@@ -275,6 +282,10 @@ class Graph:
                     vals[k] = sin(vals[arg]) if op == SIN else cos(vals[arg])
                     if dots is not None:
                         dots[k] = (cos(vals[arg]) if op == SIN else -sin(vals[arg])) * dots[arg]
+            elif op == SIGN:
+                vals[k] = _sign(vals[a[0]], number)
+                if dots is not None:
+                    dots[k] = 0 * dots[a[0]]                  # sgn' = 0 wherever it has a derivative
             else:  # pragma: no cover
                 raise ValueError(f"unknown node type {op}")
         if dots is None:
@@ -315,6 +326,22 @@ def _levels_plan(graph: Graph):
     symbols = [(int(k), graph.value[k]) for k in np.flatnonzero(op == SYM)]
     constants = [(int(k), float(graph.value[k])) for k in np.flatnonzero(op == CONST)]
     return symbols, constants, plan
+
+
+def _sign(x, number: str | tuple):
+    """``sgn x`` of a float, rational or mpmath number, or of an array of them; of an algebra's own scalars (the
+    ``(sin, cos, sign)`` of :meth:`Graph.evaluate`), by its ``sign``."""
+    if isinstance(number, tuple):
+        if len(number) < 3:
+            raise ValueError("rebuilding a graph with sgn needs the algebra's (sin, cos, sign)")
+        return number[2](x)
+    if number == "float":
+        return np.sign(x)
+    if isinstance(x, np.ndarray):
+        return np.array([(v > 0) - (v < 0) for v in x.ravel()], dtype=object).reshape(x.shape) \
+            if number != "exact" else np.array([_rational((v > 0) - (v < 0)) for v in x.ravel()],
+                                               dtype=object).reshape(x.shape)
+    return _rational((x > 0) - (x < 0)) if number == "exact" else (x > 0) - (x < 0)
 
 
 def _exact_constant(c):
@@ -435,7 +462,7 @@ def map_shared(root, memo: dict, leaf, node, key=None):
 
 def graph_of_tree(exprs: Sequence, constant: Callable, kind: Callable, key=None) -> Graph:
     """The graph of sympy-like expressions (``.args``, ``.is_Atom``, n-ary ``Add``/``Mul``):
-    ``constant(atom)`` gives a number for a non-symbol atom, ``kind(e)`` one of ADD, MUL, POW, SIN, COS."""
+    ``constant(atom)`` gives a number for a non-symbol atom, ``kind(e)`` one of ADD, MUL, POW, SIN, COS, SIGN."""
     builder = GraphBuilder()
 
     def leaf(e) -> int:
@@ -459,11 +486,12 @@ def graph_of_tree(exprs: Sequence, constant: Callable, kind: Callable, key=None)
 
 def unsupported(e):
     raise ValueError(f"cannot put {type(e).__name__} ({e}) in an expression graph; "
-                     "formed expressions may use + - * /, integer powers, sin and cos")
+                     "formed expressions may use + - * /, integer powers, sin, cos and sign")
 
 
-def tree_kind(sin, cos) -> Callable:
-    """The node type of a sympy-like expression whose engine calls its sine and cosine ``sin``, ``cos``."""
+def tree_kind(sin, cos, sign=None) -> Callable:
+    """The node type of a sympy-like expression whose engine calls its sine, cosine and sign ``sin``, ``cos``,
+    ``sign``."""
     def kind(e):
         if e.is_Add:
             return ADD
@@ -475,6 +503,8 @@ def tree_kind(sin, cos) -> Callable:
             return SIN
         if isinstance(e, cos):
             return COS
+        if sign is not None and isinstance(e, sign):
+            return SIGN
         unsupported(e)
 
     return kind
@@ -500,7 +530,7 @@ def same_graph(a: Graph, b: Graph) -> bool:
 
 def with_zeros(graph: Graph, names: Iterable[str]) -> Graph:
     """``graph`` with the symbols ``names`` set to zero and the structural zeros folded away
-    (a sum drops zero terms, a product with a zero factor is zero, ``sin 0 = 0``, ``cos 0 = 1``):
+    (a sum drops zero terms, a product with a zero factor is zero, ``sin 0 = sgn 0 = 0``, ``cos 0 = 1``):
     the same graph for every backend, without asking a backend to substitute.
 
     Only the nodes that reach one of the symbols are built again (the drives' ``− τ_γ`` of each residual, say);
@@ -530,8 +560,8 @@ def with_zeros(graph: Graph, names: Iterable[str]) -> Graph:
         elif op == POW:
             new[k] = (zero if isinstance(v, (int, float)) and v > 0 else builder.node(POW, args, v)) \
                 if args[0] == zero else builder.node(POW, args, v)
-        elif op == SIN:
-            new[k] = zero if args[0] == zero else builder.node(SIN, args)
+        elif op == SIN or op == SIGN:
+            new[k] = zero if args[0] == zero else builder.node(op, args)
         else:
             new[k] = one if args[0] == zero else builder.node(COS, args)
     return builder.graph([new[o] for o in graph.outputs]).live()
@@ -560,7 +590,7 @@ def _node_costs(graph: Graph, k: int) -> tuple[int, int, int, int]:
             # repeated squaring; a reciprocal adds one division
             return 0, max(0, m.bit_length() - 1 + bin(m).count("1") - 1), (1 if n < 0 else 0), 0
         return 0, 0, 0, 1
-    if op in (SIN, COS):
+    if op in (SIN, COS, SIGN):
         return 0, 0, 0, 1
     return 0, 0, 0, 0
 
@@ -598,7 +628,7 @@ def _costs(graph: Graph) -> np.ndarray:
         costs[muls, 1] = np.maximum(0, arity[muls] - 1 - signs)
     for k in np.flatnonzero(op == POW):
         costs[k] = _node_costs(graph, int(k))
-    costs[(op == SIN) | (op == COS), 3] = 1
+    costs[(op == SIN) | (op == COS) | (op == SIGN), 3] = 1
     return costs
 
 
@@ -639,7 +669,7 @@ def count_operation_groups(graph: Graph, groups: dict[str, Sequence[int]]) -> di
 def count_operations_by_kind(graph: Graph) -> dict[str, int]:
     """Operations after common-subexpression elimination, by kind: ``adds`` (additions and
     subtractions), ``muls`` (multiplications, with the squarings of integer powers), ``divs``
-    (divisions: reciprocals of negative powers), ``calls`` (``sin``, ``cos``, non-integer powers).
+    (divisions: reciprocals of negative powers), ``calls`` (``sin``, ``cos``, ``sgn``, non-integer powers).
     They add up to the ``after_cse`` count of :func:`count_operations`."""
     return count_operation_groups(graph, {"all": graph.outputs})["all"].by_kind()
 
@@ -652,7 +682,7 @@ def count_operations(graph: Graph) -> tuple[int, int]:
     distinct subexpression once.  An ``n``-term sum costs ``n − 1`` adds, a
     ``k``-factor product ``k − 1`` multiplies (a factor −1 is a sign and free, so
     ``x − y`` is one add), ``x**n`` the multiplications of
-    repeated squaring (plus one division if ``n < 0``), ``sin``/``cos`` one call.
+    repeated squaring (plus one division if ``n < 0``), ``sin``/``cos``/``sgn`` one call.
     """
     counts = count_operation_groups(graph, {"all": graph.outputs})["all"]
     return counts.before_cse, counts.after_cse
@@ -709,7 +739,8 @@ def to_program(graph: Graph, output_names: Sequence[str], *, shared_only: bool =
     return lines
 
 
-__all__ = ["ADD", "CONST", "COS", "MUL", "NotExact", "OPERATION_KINDS", "OP_NAMES", "POW", "SIN", "SYM", "Graph",
+__all__ = ["ADD", "CONST", "COS", "MUL", "NotExact", "OPERATION_KINDS", "OP_NAMES", "POW", "SIGN", "SIN", "SYM",
+           "Graph",
            "GraphBuilder", "OperationCounts", "count_operation_groups", "count_operations", "count_operations_by_kind",
            "graph_of_tree", "map_shared", "rational_angle", "same_graph", "to_program", "tree_kind", "unsupported",
            "with_zeros"]

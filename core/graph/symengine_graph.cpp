@@ -20,7 +20,7 @@
 
 namespace {
 
-enum Op : int8_t { SYM = 0, CONST = 1, ADD = 2, MUL = 3, POW = 4, SIN = 5, COS = 6 };
+enum Op : int8_t { SYM = 0, CONST = 1, ADD = 2, MUL = 3, POW = 4, SIN = 5, COS = 6, SIGN = 7 };
 enum ValueKind : int8_t { NONE = 0, SYMBOL = 1, INTEGER = 2, FRACTION = 3, REAL = 4 };
 
 struct Unparsed {};
@@ -91,7 +91,7 @@ struct Reader {
     const uint8_t *data;
     int64_t len;
     int64_t pos = 5;
-    uint8_t c_int, c_rat, c_real, c_sym, c_add, c_mul, c_pow, c_sin, c_cos, c_const, c_container;
+    uint8_t c_int, c_rat, c_real, c_sym, c_add, c_mul, c_pow, c_sin, c_cos, c_const, c_container, c_sign;
     bool symbol_flag;
     std::unordered_map<std::string, double> constants;
     std::vector<Desc> descs;
@@ -189,7 +189,8 @@ struct Reader {
             return add(Desc{'m', false, -1, start, static_cast<int64_t>((n - 1) / 2)});
         }
         if (code == c_pow) return made(power(kids[0], kids[1]));
-        if (code == c_sin || code == c_cos) return made(b.node(code == c_sin ? SIN : COS, {node_of(kids[0])}, none));
+        if (code == c_sin || code == c_cos || code == c_sign)
+            return made(b.node(code == c_sin ? SIN : code == c_cos ? COS : SIGN, {node_of(kids[0])}, none));
         if (code == c_rat) {
             const Desc &p = descs[kids[0]], &q = descs[kids[1]];
             if (p.kind != 'n' || q.kind != 'n' || !(p.integer && q.integer)) throw Unparsed();
@@ -259,7 +260,7 @@ struct Reader {
                     frame.need = 1, frame.pairs_pending = true, framed = true;
                 } else if (code == c_pow || code == c_rat) {
                     frame.need = 2, framed = true;
-                } else if (code == c_sin || code == c_cos) {
+                } else if (code == c_sin || code == c_cos || code == c_sign) {
                     frame.need = 1, framed = true;
                 } else if (code == c_container && stack.empty() && pos == 15) {
                     string();
@@ -313,8 +314,8 @@ void *eombench_se_read(const uint8_t *data, int64_t len, const int64_t *codes, i
     r->data = data;
     r->len = len;
     uint8_t *c[] = {&r->c_int, &r->c_rat, &r->c_real, &r->c_sym, &r->c_add, &r->c_mul,
-                    &r->c_pow, &r->c_sin, &r->c_cos, &r->c_const, &r->c_container};
-    for (int k = 0; k < 11; ++k) *c[k] = static_cast<uint8_t>(codes[k]);
+                    &r->c_pow, &r->c_sin, &r->c_cos, &r->c_const, &r->c_container, &r->c_sign};
+    for (int k = 0; k < 12; ++k) *c[k] = static_cast<uint8_t>(codes[k]);
     r->symbol_flag = symbol_flag != 0;
     const char *name = constant_names;
     for (int k = 0; k < n_constants; ++k) {

@@ -20,6 +20,7 @@ from eombench.graph.dag import (
     COS,
     MUL,
     POW,
+    SIGN,
     SIN,
     SYM,
     Graph,
@@ -52,6 +53,7 @@ def to_symengine(graph: Graph) -> list:
     built: list = [None] * graph.size
     Add, Mul, Pow, sin, cos, Symbol, Integer, Rational, Real = (se.Add, se.Mul, se.Pow, se.sin, se.cos, se.Symbol,
                                                                 se.Integer, se.Rational, se.RealDouble)
+    sign = se.sign
     for k, (op, a, v) in enumerate(zip(graph.op, graph.args, graph.value)):
         if op == ADD:
             built[k] = Add(*[built[c] for c in a])
@@ -67,6 +69,8 @@ def to_symengine(graph: Graph) -> list:
                            else Rational(v.numerator, v.denominator))
         elif op == SIN:
             built[k] = sin(built[a[0]])
+        elif op == SIGN:
+            built[k] = sign(built[a[0]])
         else:
             built[k] = cos(built[a[0]])
     return [built[o] for o in graph.outputs]
@@ -75,7 +79,7 @@ def to_symengine(graph: Graph) -> list:
 def _symengine_walk(exprs: Sequence) -> Graph:
     """The graph of symengine expressions by walking ``.args`` with a memo keyed by the
     expressions: exact, but as slow as the tree on the shared graphs of a formation."""
-    return graph_of_tree(exprs, _symengine_constant, tree_kind(se.sin, se.cos))
+    return graph_of_tree(exprs, _symengine_constant, tree_kind(se.sin, se.cos, se.sign))
 
 
 def from_symengine(exprs: Sequence) -> Graph:
@@ -124,7 +128,7 @@ def from_symengine(exprs: Sequence) -> Graph:
 
 _SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "symengine_graph.cpp")
 _COMPILED: list = []       # [library or None] once tried
-_CODES = ("integer", "rational", "real", "symbol", "add", "mul", "pow", "sin", "cos", "constant", "container")
+_CODES = ("integer", "rational", "real", "symbol", "add", "mul", "pow", "sin", "cos", "constant", "container", "sign")
 
 
 def build(*, quiet: bool = True) -> str | None:
@@ -220,7 +224,7 @@ def _symengine_format():
         x, y = se.symbols("x y")
         samples = {"integer": se.Integer(7), "rational": se.Rational(3, 4), "real": se.RealDouble(0.5),
                    "symbol": x, "add": x + y, "mul": x * y, "pow": x ** 3, "sin": se.sin(x),
-                   "cos": se.cos(x), "constant": se.pi, "container": se.Function(_CONTAINER)(x)}
+                   "cos": se.cos(x), "constant": se.pi, "container": se.Function(_CONTAINER)(x), "sign": se.sign(x)}
         codes = {}
         for name, e in samples.items():
             data = e.__reduce__()[1][0]
@@ -245,7 +249,8 @@ def _symengine_format():
                  x ** -1, x ** se.Rational(1, 2) * y, (x + y) ** 2, se.sin(x) ** 3 * se.cos(y),
                  1.5 * x + 0.25, 2 * x * y + z, 3 * x ** 2 + z, 2 * (x + y) + z, x ** 1.0 * y,
                  se.sqrt(2) * x, se.pi * x + se.E, x * y - 0.5 * se.sin(x * y) ** -2, 1.0 * x, 1.0 * x * y + z,
-                 1.0 * x + y, (x + y + 0.5) - 0.5, x ** se.pi, (x * y) ** se.Rational(1, 3) * z]
+                 1.0 * x + y, (x + y + 0.5) - 0.5, x ** se.pi, (x * y) ** se.Rational(1, 3) * z,
+                 2 * se.sign(x) + 0.5 * se.sign(x * y) * x]
         builder = GraphBuilder()
         data = se.Function(_CONTAINER)(*tests).__reduce__()[1][0]
         if same_graph(builder.graph(_parse_symengine(data, candidate, builder)), _symengine_walk(tests)):
@@ -278,7 +283,7 @@ def _parse_symengine(data: bytes, fmt: dict, builder: GraphBuilder) -> list[int]
     decimal string; Rational — two Integer references; RealDouble — a double; Constant
     — its name; Add — the coefficient, then ``uint64 n`` and ``n`` (term, coefficient)
     pairs; Mul — the coefficient, then ``n`` (base, exponent) pairs; Pow — base,
-    exponent; sin, cos — the argument; FunctionSymbol — the name, ``uint64 n`` and ``n``
+    exponent; sin, cos, sign — the argument; FunctionSymbol — the name, ``uint64 n`` and ``n``
     arguments.  A string is ``uint64`` length and bytes.
 
     Nodes are made exactly where the walk over ``.args`` makes them: ``Add(c, {t: k}).args``
@@ -297,7 +302,8 @@ def _parse_symengine(data: bytes, fmt: dict, builder: GraphBuilder) -> list[int]
     real = struct.Struct(end + "d")
     c_int, c_rat, c_real, c_sym = codes["integer"], codes["rational"], codes["real"], codes["symbol"]
     c_add, c_mul, c_pow, c_sin, c_cos = codes["add"], codes["mul"], codes["pow"], codes["sin"], codes["cos"]
-    c_const, c_container = codes["constant"], codes["container"]
+    c_const, c_container, c_sign = codes["constant"], codes["container"], codes["sign"]
+    unary = {c_sin: SIN, c_cos: COS, c_sign: SIGN}
     symbol_flag, constants = fmt["symbol_flag"], fmt["constants"]
     node = builder.node
 
@@ -349,8 +355,8 @@ def _parse_symengine(data: bytes, fmt: dict, builder: GraphBuilder) -> list[int]
             return ["m", kids[0], list(zip(kids[1::2], kids[2::2])), None]
         if code == c_pow:
             return ("x", power(kids[0], kids[1]))
-        if code == c_sin or code == c_cos:
-            return ("x", node(SIN if code == c_sin else COS, [node_of(kids[0])]))
+        if code in unary:
+            return ("x", node(unary[code], [node_of(kids[0])]))
         if code == c_rat:
             p, q = kids
             if p[0] != "n" or q[0] != "n" or not (p[2] and q[2]):
@@ -403,7 +409,7 @@ def _parse_symengine(data: bytes, fmt: dict, builder: GraphBuilder) -> list[int]
                     frame = [code, addr, [], 1, True]
                 elif code in (c_pow, c_rat):
                     frame = [code, addr, [], 2, False]
-                elif code in (c_sin, c_cos):
+                elif code in unary:
                     frame = [code, addr, [], 1, False]
                 elif code == c_container and not stack and pos == 15:
                     _, pos = string(pos)

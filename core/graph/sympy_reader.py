@@ -8,7 +8,7 @@ from fractions import Fraction
 
 import sympy as sp
 
-from eombench.graph.dag import ADD, CONST, MUL, POW, SIN, SYM, Graph, graph_of_tree, tree_kind
+from eombench.graph.dag import ADD, CONST, COS, MUL, POW, SIN, SYM, Graph, graph_of_tree, tree_kind
 
 
 def from_sympy(exprs: Sequence) -> Graph:
@@ -27,7 +27,7 @@ def from_sympy(exprs: Sequence) -> Graph:
         raise ValueError(f"cannot put the number {x!r} in an expression graph")
 
     exprs = [sp.sympify(e) for e in exprs]      # alive until the graph is built: keyed by id
-    return graph_of_tree(exprs, constant, tree_kind(sp.sin, sp.cos), key=id)
+    return graph_of_tree(exprs, constant, tree_kind(sp.sin, sp.cos, sp.sign), key=id)
 
 
 def to_sympy(graph: Graph) -> list:
@@ -47,8 +47,10 @@ def to_sympy(graph: Graph) -> list:
             built[k] = sp.Pow(built[a[0]], sp.Rational(v) if not isinstance(v, float) else sp.Float(v))
         elif op == SIN:
             built[k] = sp.sin(built[a[0]])
-        else:
+        elif op == COS:
             built[k] = sp.cos(built[a[0]])
+        else:
+            built[k] = sp.sign(built[a[0]])
     return [built[o] for o in graph.outputs]
 
 

@@ -87,6 +87,12 @@ and its couple ``M_c`` (world axes, linear in ``λ``) are external loads,
 ``f^e_i = R_iᵀ F_c`` and ``n^e_i = R_iᵀ(M_c + (r_P − o_i) × F_c)`` about the body
 origin, carried to the base by the inward pass, so that ``E`` carries ``−λ_ν ∂f^ν/∂q^γ``.
 
+Rotors and joint friction.  A rotor on joint ``γ`` (armature ``I_a``) turns with ``q̇^γ`` about the joint's
+axis alone: its spatial inertia seen along ``S_γ`` is ``I_a``, so it adds ``I_a`` to ``a_γγ`` and to nothing off
+the diagonal (it carries no subtree).  The friction of joint ``γ`` is a torque (force) ``D_γ = f_v q̇^γ +
+f_c sgn q̇^γ`` across the joint, which the drive overcomes besides the bias of the bodies: ``E_γ`` gains ``D_γ``,
+and in the ``mhg`` target ``h = C q̇ + D``.
+
 Cost: one inertia transform per body, one force transform per pair (body,
 ancestor) and one projection per pair — ``O(n d)`` for a tree of depth ``d`` —
 all in body axes, where each placement is a constant offset and one joint
@@ -122,8 +128,28 @@ from dataclasses import dataclass
 
 from eombench.methods.algebra import Backend, Mat, Vec, unmarked, unmarked_mat
 from eombench.methods.base import MHG, FormationMethod, Formed
-from eombench.methods.kinematics import BodyFrame, Coordinates, coordinates, cut_reactions, forward_kinematics, gravity
-from eombench.methods.steps import Quantity, Step, constrained, describe_cuts, matrix, per_coordinate, unique, vector
+from eombench.methods.kinematics import (
+    BodyFrame,
+    Coordinates,
+    coordinates,
+    cut_reactions,
+    forward_kinematics,
+    gravity,
+    joint_friction,
+    rotor_inertias,
+)
+from eombench.methods.steps import (
+    Quantity,
+    Step,
+    constrained,
+    describe_cuts,
+    joint_dynamics_intermediates,
+    joint_dynamics_step,
+    matrix,
+    per_coordinate,
+    unique,
+    vector,
+)
 from eombench.robots.model import Robot
 
 
@@ -601,14 +627,19 @@ class Method(FormationMethod):
         world = path_lengths(placements) > WORLD_AXES_DEPTH * nq
         axes = world_axes(s, bodies) if world else None
         a, columns = metric_tensor(s, placements, composite, (bodies, axes) if world else None)   # (10.8)
+        rotors, friction = rotor_inertias(robot, backend), joint_friction(robot, backend, x.qd)
+        for gamma, inertia in rotors.items():                                # a rotor on joint γ: I_a on a_γγ
+            a[gamma][gamma] = s.add(a[gamma][gamma], s.scalar(inertia))
         Q, g_body = gravity_forces(s, placements, composite, g)              # (10.10)
         external = external_loads(s, robot, backend, bodies, x)              # (10.40)
         if own_mhg:
             h, passes = bias_forces(s, placements, own, x.qd, s.zero_vec, [])       # C q̇
+            h = [s.add(h[k], friction.get(k)) for k in range(nq)]                   # + D: the joints' friction
             reaction = reaction_forces(s, placements, external)                    # λ_ν ∂f^ν/∂q^γ
-            bias = [s.sub(s.sub(h[k], Q[k]), reaction[k]) for k in range(nq)]       # C q̇ + g − λ ∂f/∂q
+            bias = [s.sub(s.sub(h[k], Q[k]), reaction[k]) for k in range(nq)]       # C q̇ + D + g − λ ∂f/∂q
         else:
             bias, passes = bias_forces(s, placements, own, x.qd, s.neg(g), external)   # C q̇ + g (− λ ∂f/∂q)
+            bias = [s.add(bias[k], friction.get(k)) for k in range(nq)]                # + D
 
         # (10.9) E_γ = Σ_α a_αγ q̈^α + C q̇ + g − τ_γ
         residuals = [s.out(s.add(*(s.mul(a[alpha][gamma], x.qdd[alpha]) for alpha in range(nq)), bias[gamma]))
@@ -621,7 +652,8 @@ class Method(FormationMethod):
                          "I^c S(i)": [(s.out_vec(n), s.out_vec(f)) for n, f in columns],
                          "g(i)": [s.out_vec(v) for v in g_body],
                          **{name: [s.out_vec(v) for v in vs] for name, vs in passes.items()},
-                         "bias": [s.out(e) for e in bias], "a in world axes": world}
+                         "bias": [s.out(e) for e in bias], "a in world axes": world,
+                         **joint_dynamics_intermediates(rotors, friction)}
         if external:
             intermediates["external (i, f_e, n_e)"] = [(i, s.out_vec(f_e), s.out_vec(n_e))
                                                        for i, f_e, n_e in external]
@@ -679,6 +711,9 @@ class Method(FormationMethod):
             Step("Generalized forces of gravity", "(10.10)",
                  "Q_γ = z·(h^c_γ × g_γ) (revolute) or z·(m^c_γ g_γ) (prismatic), g_γ the gravity in body γ's axes.",
                  [Quantity("Q", "Q", matrix(formed.generalized_forces))]),
+            *joint_dynamics_step(formed, "A rotor on joint γ turns about S_γ alone: I_a on a_γγ and nowhere else. The "
+                                 "friction of joint γ, D_γ = f_v q̇^γ + f_c sgn q̇^γ, is a torque across the joint "
+                                 "that the drive overcomes: b_γ gains D_γ.", "(10.8), (10.10)"),
             Step("The rest by Newton–Euler at q̈ = 0", "(10.9)",
                  "ω_i, ω̇_i, v̇_i outward (gravity as the base's acceleration −g), f_i, n_i inward: the bias "
                  "b_γ = ΣΣ Γ_αβ,γ q̇^α q̇^β − Q_γ; the equations Σ a q̈ + b = τ.",

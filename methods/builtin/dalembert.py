@@ -49,7 +49,13 @@ so their virtual work stays in the sum — the cut's force ``F_c`` on the
 displacement ``δr_P = Σ_γ (∂r_P/∂q^γ) δq^γ`` of its point and its couple ``M_c``
 on ``δθ_i``: ``+ Σ_cuts (F_c·∂r_P/∂q^γ + M_c·Ω_γ(i))``, which is
 ``λ_ν ∂f^ν/∂q^γ``.  The residual is the negative of that left-hand side, so that it
-reads ``Σ a q̈ + ΣΣ Γ q̇ q̇ − Q − τ`` (10.9).  The method forms no ``a``, ``Γ``,
+reads ``Σ a q̈ + ΣΣ Γ q̇ q̇ − Q − τ`` (10.9).
+
+Rotors and joint friction.  A rotor on joint ``γ`` (armature ``I_a``, turning with ``q̇^γ`` about the joint's
+axis) has the inertial couple ``−I_a q̈^γ e_γ``, whose virtual rotation is ``e_γ δq^γ``: it adds
+``−I_a q̈^γ δq^γ``.  The friction of joint ``γ``, a pair of active couples (forces) ``∓D_γ e_γ`` on the body and
+its carrier (``D_γ = f_v q̇^γ + f_c sgn q̇^γ``), does work on the joint's relative virtual displacement
+``e_γ δq^γ`` alone: ``−D_γ δq^γ``.  The method forms no ``a``, ``Γ``,
 ``Q`` of its own: the harness reads them off the residuals.
 
 Examples
@@ -78,13 +84,17 @@ from eombench.methods.kinematics import (
     cut_reactions,
     forward_kinematics,
     gravity,
+    joint_friction,
     moved_by,
+    rotor_inertias,
 )
 from eombench.methods.steps import (
     Quantity,
     Step,
     constrained,
     describe_cuts,
+    joint_dynamics_intermediates,
+    joint_dynamics_step,
     multiplier_part,
     nonzero,
     per_body,
@@ -152,6 +162,13 @@ class Method(FormationMethod):
                     total = total + M_in[i].dot(delta_theta[i][gamma])
             virtual_work.append(total)
 
+        # the rotors' inertial couples −I_a q̈^γ e_γ and the joints' friction −D_γ e_γ, on the joint's e_γ δq^γ
+        rotors, friction = rotor_inertias(robot, backend), joint_friction(robot, backend, x.qd)
+        for gamma, inertia in rotors.items():
+            virtual_work[gamma] = virtual_work[gamma] - inertia * x.qdd[gamma]
+        for gamma, drag in friction.items():
+            virtual_work[gamma] = virtual_work[gamma] - drag
+
         # (10.40) virtual work of the cuts' reactions: F_c on δr_P = ∂r_P/∂q^γ δq^γ, M_c on δθ_i = Ω_γ(i) δq^γ
         reactions = cut_reactions(robot, backend, bodies, x.q, x.lam)
         for cut in reactions:
@@ -168,6 +185,7 @@ class Method(FormationMethod):
             intermediates={"r_dot(i)": r_dot, "r_ddot(i)": r_ddot, "omega(i)": omega, "omega_dot(i)": omega_dot,
                            "F_R(i)": F_a, "F_in(i)": F_in, "M_in(i)": M_in,
                            "delta_r(i)": delta_r, "delta_theta(i)": delta_theta, "virtual_work": virtual_work,
+                           **joint_dynamics_intermediates(rotors, friction),
                            **({"cut reactions": reactions} if reactions else {})},
         )
 
@@ -200,6 +218,11 @@ class Method(FormationMethod):
                  "(10.10)), so δA_γ + τ_γ = 0 for every γ.",
                  per_coordinate(it["virtual_work"], "δA_{}", r"\delta A_{{{}}}")),
         ]
+        steps[-1:-1] = joint_dynamics_step(formed, "A rotor on joint γ (armature I_a) has the inertial couple "
+                                           "−I_a q̈^γ e_γ, the joint's friction the pair of couples ∓D_γ e_γ on the "
+                                           "body and its carrier (D_γ = f_v q̇^γ + f_c sgn q̇^γ); on the joint's own "
+                                           "virtual rotation e_γ δq^γ they do −(I_a q̈^γ + D_γ) δq^γ, which δA_γ "
+                                           "includes.", "(10.13), (10.10)")
         if constrained(formed):
             last = steps[-1]
             last.text = ("Active, reaction and inertial forces are in equilibrium (10.13); their virtual work on "

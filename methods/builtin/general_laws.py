@@ -60,6 +60,15 @@ coupling's drive) reduce to the centre of mass as ``F_c`` and
 with ``F_c``, ``M_c`` linear in the multipliers ``λ_ν``
 (:func:`~eombench.methods.kinematics.cut_reactions`).
 
+Rotors and joint friction.  A rotor on joint ``γ`` (armature ``I_a``) is one more body, turning with
+``q̇^γ`` about the joint's axis: its angular-velocity coefficient is ``e_γ`` for coordinate ``γ`` alone (the
+engines' model of a reflected inertia: no carrier's rotation, no gyroscopic term), so its term of (10.8) is
+``Ω_γ·I_a Ω_γ = I_a`` on ``a_γγ``, and of (10.6) nothing.  The friction of joint ``γ`` is a pair of active
+couples (forces, for a slide) ``∓D_γ e_γ`` on the body and its carrier, ``D_γ = f_v q̇^γ + f_c sgn q̇^γ``;
+projected as (10.10) on ``Ω_γ(i)`` (``T_γ(i)``) of the two bodies, only the joint's relative coefficient
+``Ω_γ(body) − Ω_γ(carrier) = δ_γ e_γ`` survives, and ``e_γ·e_γ = 1``: ``Q^f_γ = −D_γ``, a non-potential
+generalized force (:func:`~eombench.methods.kinematics.joint_friction`).
+
 Only the coordinates that move a body enter its coefficients, so every sum
 runs over those (``T_α(i) = Ω_α(i) = 0`` for a joint ``α`` that does not carry
 body ``i``).
@@ -81,12 +90,22 @@ from __future__ import annotations
 
 from eombench.methods.algebra import Backend, Vec
 from eombench.methods.base import FormationMethod, Formed
-from eombench.methods.kinematics import coordinates, cut_reactions, forward_kinematics, gravity, moved_by
+from eombench.methods.kinematics import (
+    coordinates,
+    cut_reactions,
+    forward_kinematics,
+    gravity,
+    joint_friction,
+    moved_by,
+    rotor_inertias,
+)
 from eombench.methods.steps import (
     Quantity,
     Step,
     constrained,
     describe_cuts,
+    joint_dynamics_intermediates,
+    joint_dynamics_step,
     matrix,
     nonzero,
     per_body,
@@ -151,6 +170,9 @@ class Method(FormationMethod):
                 for i in sorted(carried[alpha] & carried[gamma]):
                     total = total + bodies[i].mass * T[i][alpha].dot(T[i][gamma]) + b[i][alpha].dot(Omega[i][gamma])
                 a[alpha][gamma] = a[gamma][alpha] = total
+        rotors = rotor_inertias(robot, backend)                  # (10.8) a rotor on joint γ: Ω_γ·I_a Ω_γ = I_a
+        for gamma, inertia in rotors.items():
+            a[gamma][gamma] = a[gamma][gamma] + inertia
 
         # (10.6) Christoffel symbols of the first kind Γ_αβ,γ: the translational sum
         # Σ m_i Γ_αβ(i)·T_γ(i) is symmetric in α, β; the rotational Σ d_αβ(i)·Ω_γ(i) is not.
@@ -189,7 +211,10 @@ class Method(FormationMethod):
                 if bodies[gamma].revolute:
                     Q_r[gamma] = Q_r[gamma] + couple.dot(Omega[i][gamma])
 
-        # (10.9) Σ_α a_αγ q̈^α + Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β − Q_γ − τ_γ (− Q^r_γ, (10.40))
+        # (10.10) the joints' friction, a pair of couples across joint γ: Q^f_γ = −D_γ
+        friction = joint_friction(robot, backend, x.qd)
+
+        # (10.9) Σ_α a_αγ q̈^α + Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β − Q_γ − τ_γ (− Q^f_γ) (− Q^r_γ, (10.40))
         residuals = []
         for gamma in range(n):
             total = backend.zero
@@ -200,6 +225,8 @@ class Method(FormationMethod):
                 for beta in range(n):
                     if not backend.is_zero(christoffel[alpha][beta][gamma]):
                         total = total + christoffel[alpha][beta][gamma] * x.qd[alpha] * x.qd[beta]
+            if gamma in friction:
+                total = total + friction[gamma]
             residuals.append(total - Q[gamma] - x.tau[gamma] - Q_r[gamma] if reactions else
                              total - Q[gamma] - x.tau[gamma])
 
@@ -208,6 +235,7 @@ class Method(FormationMethod):
             metric_tensor=a, christoffel=christoffel, generalized_forces=Q,
             intermediates={"T_alpha(i)": T, "Omega_alpha(i)": Omega, "Gamma_alphabeta(i)": Gamma,
                            "b_alpha(i)": b, "d_alphabeta(i)": d, "F_R(i)": active_force,
+                           **joint_dynamics_intermediates(rotors, friction),
                            **({"Q_r": Q_r, "cut reactions": reactions, "r_C(i)": [body.com for body in bodies]}
                               if reactions else {})},
         )
@@ -256,6 +284,11 @@ class Method(FormationMethod):
             Step("Generalized forces", "(10.10)", "Q_γ = Σ_i ( F_R(i)·T_γ(i) + M^a_Ci·Ω_γ(i) ).",
                  [Quantity("Q", "Q", matrix(formed.generalized_forces))]),
         ]
+        steps += joint_dynamics_step(formed, "A rotor on joint γ turns with q̇^γ about e_γ: its term of (10.8) is "
+                                     "Ω_γ·I_a Ω_γ = I_a on a_γγ (none in (10.6)). The friction of joint γ is a pair "
+                                     "of couples ∓D_γ e_γ on the body and its carrier, D_γ = f_v q̇^γ + f_c sgn q̇^γ; "
+                                     "projected by (10.10), only Ω_γ(body) − Ω_γ(carrier) = e_γ survives: "
+                                     "Q^f_γ = −D_γ.")
         if constrained(formed):
             steps[5].text = steps[5].text.replace("(ideal constraints)", "(ideal constraints) — the tree's; the "
                                                   "cut's reaction does not drop out, see the last step")

@@ -84,6 +84,12 @@ active forces, by their power on the accelerations,
 (``∂a_P/∂q̈^γ`` is the partial velocity ``∂r_P/∂q^γ`` of the point), and the residual is
 ``E_γ = ∂S/∂q̈^γ − Q_γ − τ_γ − Q^r_γ``.
 
+Rotors and joint friction.  A rotor on joint ``γ`` (armature ``I_a``, turning with ``q̇^γ`` about the joint's
+axis) adds its acceleration energy ``½ I_a (q̈^γ)²`` to ``S``.  The friction of joint ``γ``, a pair of couples
+(forces) ``∓D_γ e_γ`` on the body and its carrier (``D_γ = f_v q̇^γ + f_c sgn q̇^γ``), has its power on the
+joint's relative acceleration, whose ``q̈`` part is ``e_γ q̈^γ``: ``W_f = −Σ_γ D_γ q̈^γ``, and
+``Q^f_γ = ∂W_f/∂q̈^γ = −D_γ``, kept apart from gravity's ``Q`` (it depends on ``q̇``).
+
 Examples
 --------
 >>> from eombench.robots.catalogue import get_robot
@@ -114,8 +120,19 @@ from eombench.methods.kinematics import (
     cut_reactions,
     forward_kinematics,
     gravity,
+    joint_friction,
+    rotor_inertias,
 )
-from eombench.methods.steps import Quantity, Step, constrained, describe_cuts, per_body, per_coordinate
+from eombench.methods.steps import (
+    Quantity,
+    Step,
+    constrained,
+    describe_cuts,
+    joint_dynamics_intermediates,
+    joint_dynamics_step,
+    per_body,
+    per_coordinate,
+)
 from eombench.robots.model import Robot
 
 
@@ -164,6 +181,13 @@ class Method(FormationMethod):
             S = S + self.body_gibbs_function(backend, body, a_C[i], alpha[i], omega[i])
             if not backend.is_zero(body.mass):
                 W = W + active_force[i].dot(a_C[i])
+        rotors, friction = rotor_inertias(robot, backend), joint_friction(robot, backend, x.qd)
+        half = backend.constant(1) / 2
+        for gamma, inertia in rotors.items():                    # a rotor's acceleration energy ½ I_a (q̈^γ)²
+            S = S + half * inertia * x.qdd[gamma] * x.qdd[gamma]
+        W_f = backend.zero
+        for gamma, drag in friction.items():                     # the friction's power on e_γ q̈^γ: −D_γ q̈^γ
+            W_f = W_f - drag * x.qdd[gamma]
 
         # (10.40) the power of the cuts' reactions on the accelerations: F_c on a_P, M_c on α_i
         reactions = cut_reactions(robot, backend, bodies, x.q, x.lam)
@@ -181,7 +205,12 @@ class Method(FormationMethod):
         Q = backend.jacobian([W], x.qdd)[0]                             # Q_γ = ∂W/∂q̈^γ (10.10)
         residuals = [dS_dqdd[gamma] - Q[gamma] - x.tau[gamma] for gamma in range(n)]
         intermediates = {"omega(i)": omega, "alpha(i)": alpha, "a_o(i)": a_o, "a_C(i)": a_C, "S": S,
-                         "F_R(i)": active_force, "W": W, "dS/dqdd": dS_dqdd, "Q": Q}
+                         "F_R(i)": active_force, "W": W, "dS/dqdd": dS_dqdd, "Q": Q,
+                         **joint_dynamics_intermediates(rotors, friction)}
+        if friction:
+            Q_f = backend.jacobian([W_f], x.qdd)[0]                  # Q^f_γ = ∂W_f/∂q̈^γ = −D_γ
+            residuals = [residuals[gamma] - Q_f[gamma] for gamma in range(n)]
+            intermediates.update({"W_f": W_f, "Q_f": Q_f})
         if reactions:
             Q_r = backend.jacobian([W_c], x.qdd)[0]                     # Q^r_γ = ∂W_c/∂q̈^γ = λ_ν ∂f^ν/∂q^γ
             residuals = [residuals[gamma] - Q_r[gamma] for gamma in range(n)]
@@ -230,6 +259,10 @@ class Method(FormationMethod):
                  "∂S/∂q̈^γ = Q_γ + τ_γ; ∂S/∂q̈^γ is Σ a q̈ + ΣΣ Γ q̇ q̇ of the form (10.9).",
                  per_coordinate(it["dS/dqdd"], "∂S/∂q̈_{}", r"\frac{{\partial S}}{{\partial \ddot q_{{{}}}}}")),
         ]
+        steps[-1:-1] = joint_dynamics_step(formed, "A rotor on joint γ adds ½ I_a (q̈^γ)² to S; the friction of "
+                                           "joint γ, a pair of couples ∓D_γ e_γ (D_γ = f_v q̇^γ + f_c sgn q̇^γ), has "
+                                           "the power W_f = −Σ D_γ q̈^γ on the joints' relative accelerations, and "
+                                           "Q^f_γ = ∂W_f/∂q̈^γ = −D_γ.", "(10.10)")
         if not constrained(formed):
             return steps
         steps.insert(4, Step(

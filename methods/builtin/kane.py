@@ -77,6 +77,12 @@ so they are generalized active forces: the cut's force ``F_c`` at the point
 with ``F_c``, ``M_c`` linear in the multipliers ``λ_ν``
 (:func:`~eombench.methods.kinematics.cut_reactions`).
 
+Rotors and joint friction.  A rotor on joint ``r`` (armature ``I_a``, turning with ``u_r`` about the joint's
+axis: its partial angular velocity is the axis for ``u_r`` alone) has the inertia torque ``−I_a u̇_r`` about
+it, so ``F*_r`` gains ``−I_a u̇_r``.  The friction of joint ``r``, a pair of couples (forces) ``∓D_r e_r`` on the
+body and its carrier (``D_r = f_v u_r + f_c sgn u_r``), projected on the two bodies' partial angular velocities
+(velocities) leaves the joint's relative one, ``e_r``: ``F_r`` gains ``−D_r``.
+
 Only the speeds that move a body have partial velocities of it
 (``v_r^{Ci} = ω_r^i = 0`` for a joint ``r`` that does not carry body ``i``), and
 a massless body (``m_i = 0``, ``J_i = 0``) has neither inertia force nor
@@ -104,12 +110,22 @@ from __future__ import annotations
 
 from eombench.methods.algebra import Backend, Mat, Vec
 from eombench.methods.base import FormationMethod, Formed
-from eombench.methods.kinematics import coordinates, cut_reactions, forward_kinematics, gravity, moved_by
+from eombench.methods.kinematics import (
+    coordinates,
+    cut_reactions,
+    forward_kinematics,
+    gravity,
+    joint_friction,
+    moved_by,
+    rotor_inertias,
+)
 from eombench.methods.steps import (
     Quantity,
     Step,
     constrained,
     describe_cuts,
+    joint_dynamics_intermediates,
+    joint_dynamics_step,
     multiplier_part,
     nonzero,
     per_coordinate,
@@ -197,6 +213,13 @@ class Method(FormationMethod):
                 if rotary_inertia[i] and bodies[r].revolute:
                     F_star[r] = F_star[r] + omega_r[i][r].dot(T_star[i])
 
+        # the rotors' inertia torques −I_a u̇_r and the joints' friction −D_r, on the joint's own partials
+        rotors, friction = rotor_inertias(robot, backend), joint_friction(robot, backend, u)
+        for r, inertia in rotors.items():
+            F_star[r] = F_star[r] - inertia * u_dot[r]
+        for r, drag in friction.items():
+            F[r] = F[r] - drag
+
         # (10.40) the cuts' reactions as generalized active forces: F_c on v_r^P, M_c on ω_r^i
         reactions = cut_reactions(robot, backend, bodies, x.q, x.lam)
         v_r_P = []
@@ -222,6 +245,7 @@ class Method(FormationMethod):
             intermediates={"u_r": list(u), "omega(i)": omega, "v(O_i)": v_O, "v(C_i)": v_C,
                            "omega_r(i)": omega_r, "v_r(C_i)": v_r, "alpha(i)": alpha, "a(C_i)": a_C,
                            "R*(i)": R_star, "T*(i)": T_star, "m_i g": weight, "F_r": F, "F_r*": F_star,
+                           **joint_dynamics_intermediates(rotors, friction),
                            **({"v_r(P) of the cuts (i, {r: v_r^P})": v_r_P} if reactions else {})},
         )
 
@@ -263,6 +287,10 @@ class Method(FormationMethod):
                  per_coordinate(it["F_r*"], "F*_{}", r"F^*_{{{}}}")),
             Step("Kane's dynamical equations", "→ (10.9)", "F_r + F_r* = 0, r = 1 … n: the form (10.9).", []),
         ]
+        steps[-1:-1] = joint_dynamics_step(formed, "A rotor on joint r (armature I_a, partial angular velocity the "
+                                           "axis for u_r alone) adds the generalized inertia force −I_a u̇_r to F_r*; "
+                                           "the joint's friction, couples ∓D_r e_r on the body and its carrier "
+                                           "(D_r = f_v u_r + f_c sgn u_r), adds −D_r to F_r.", "(10.10)")
         if not constrained(formed):
             return steps
         cut_velocities = [Quantity(f"v_{r + 1}(P of body {i + 1})", rf"\vec v_{{{r + 1}}}^{{\,P({i + 1})}}", vector(v))

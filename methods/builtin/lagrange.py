@@ -43,6 +43,19 @@ The method writes ``f`` from its own kinematics: the world positions of the
 two points of a loop closure, the relative rotation of a weld's frames, the
 coordinates of a coupling.
 
+Rotors and joint friction.  A rotor on joint ``γ`` (armature ``I_a``) adds its kinetic energy
+``½ I_a (q̇^γ)²`` to ``T``.  Friction has no potential: the viscous part enters through Rayleigh's dissipation
+function ``ℛ = ½ Σ_γ f_v (q̇^γ)²`` (:func:`~eombench.methods.kinematics.dissipation_forces`), differentiated
+like ``T``, and the dry part as its generalized force ``f_c sgn q̇^γ`` (the derivative of ``f_c |q̇^γ|``, written
+out: the backends differentiate no absolute value), so that
+
+.. math::
+
+    E_\\gamma = \\frac{d}{dt}\\frac{\\partial T}{\\partial\\dot q^\\gamma}
+        - \\frac{\\partial T}{\\partial q^\\gamma} + \\frac{\\partial \\Pi}{\\partial q^\\gamma}
+        + \\frac{\\partial \\mathcal R}{\\partial\\dot q^\\gamma} + f_c \\operatorname{sgn}\\dot q^\\gamma
+        - \\tau_\\gamma .
+
 Examples
 --------
 >>> from eombench.robots.catalogue import get_robot
@@ -67,10 +80,22 @@ from eombench.methods.kinematics import (
     angular_velocity_coefficients,
     constraint_equations,
     coordinates,
+    dissipation_forces,
     forward_kinematics,
     gravity,
+    rotor_inertias,
 )
-from eombench.methods.steps import Quantity, Step, constrained, describe_cuts, per_body, per_coordinate, rows_text
+from eombench.methods.steps import (
+    Quantity,
+    Step,
+    constrained,
+    describe_cuts,
+    joint_dynamics_intermediates,
+    joint_dynamics_step,
+    per_body,
+    per_coordinate,
+    rows_text,
+)
 from eombench.robots.model import Robot
 
 
@@ -99,6 +124,9 @@ class Method(FormationMethod):
             Pi = Pi - body.mass * g.dot(body.com)
             r_dot.append(v)
             omega.append(w)
+        rotors = rotor_inertias(robot, backend)
+        for gamma, inertia in rotors.items():                # a rotor's kinetic energy ½ I_a (q̇^γ)²
+            T = T + half * inertia * x.qd[gamma] * x.qd[gamma]
 
         dT_dqd = [backend.diff(T, x.qd[gamma]) for gamma in range(n)]                        # ∂T/∂q̇^γ
         ddt_dT_dqd = [backend.time_derivative(p, x.q, x.qd, x.qdd) for p in dT_dqd]         # d/dt ∂T/∂q̇^γ
@@ -112,16 +140,22 @@ class Method(FormationMethod):
             lam_f = lam_f + lam * f_nu
         reaction = [backend.diff(lam_f, x.q[gamma]) if f else backend.zero for gamma in range(n)]   # λ_ν ∂f^ν/∂q^γ
 
+        # friction: ∂ℛ/∂q̇^γ of Rayleigh's dissipation function (viscous), and f_c sgn q̇^γ (dry)
+        R, friction = dissipation_forces(robot, backend, x.qd)
+        residuals = [ddt_dT_dqd[gamma] - dT_dq[gamma] + dPi_dq[gamma] - x.tau[gamma] - reaction[gamma]
+                     for gamma in range(n)]
+        for gamma, drag in friction.items():
+            residuals[gamma] = residuals[gamma] + drag
+
         intermediates = {"r_dot(i)": r_dot, "omega(i)": omega, "T": T, "Pi": Pi, "dT_dqd": dT_dqd,
                          "d/dt dT_dqd": ddt_dT_dqd, "dT_dq": dT_dq, "dPi_dq": dPi_dq}
         if f:
             intermediates.update({"f": f, "lambda f": lam_f, "d(lambda f)/dq": reaction})
-        return Formed(
-            method=self.name, robot=robot, backend=backend, coordinates=x,
-            residuals=[ddt_dT_dqd[gamma] - dT_dq[gamma] + dPi_dq[gamma] - x.tau[gamma] - reaction[gamma]
-                       for gamma in range(n)],
-            intermediates=intermediates,
-        )
+        intermediates.update(joint_dynamics_intermediates(rotors, friction))
+        if R is not None:
+            intermediates["R"] = R
+        return Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=residuals,
+                      intermediates=intermediates)
 
     def steps(self, formed: Formed) -> list[Step]:
         """``ṙ_i`` and ``ω_i``, the energies ``T`` and ``Π``, the derivatives of Lagrange's equations; for a cut
@@ -142,6 +176,10 @@ class Method(FormationMethod):
             Step("Generalized forces of gravity", "(8.38)", "Q_γ = −∂Π/∂q^γ.",
                  per_coordinate(it["dPi_dq"], "∂Π/∂q_{}", r"\frac{{\partial \Pi}}{{\partial q_{{{}}}}}")),
         ]
+        steps += joint_dynamics_step(formed, "A rotor on joint γ adds ½ I_a (q̇^γ)² to T; friction has no "
+                                     "potential: Rayleigh's dissipation function ℛ = ½ Σ f_v (q̇^γ)² gives ∂ℛ/∂q̇^γ = "
+                                     "f_v q̇^γ and the dry part f_c sgn q̇^γ (the derivative of f_c |q̇^γ|); the sum "
+                                     "D_γ joins the left side.", "(8.7), (10.10)")
         if not constrained(formed):
             return steps + [Step("Lagrange's equations of the second kind", "→ (8.7)",
                                  "d/dt ∂T/∂q̇^γ − ∂T/∂q^γ + ∂Π/∂q^γ = τ_γ, which is the form (8.7) = (10.9).", [])]

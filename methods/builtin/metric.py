@@ -53,6 +53,13 @@ its axis (``Q`` does, unless that axis is vertical: then ``∂Π/∂q^1`` comes 
 zero by itself).  Bodies without mass (and without inertia) add nothing to
 ``a`` or ``Π`` and are left out of the sums.
 
+Rotors and joint friction.  A rotor on joint ``γ`` (armature ``I_a``) turns with ``q̇^γ`` about the joint's
+axis: its term of (10.8) is ``I_a`` on ``a_γγ``, a constant, so no derivative of ``a`` and no Christoffel symbol
+changes.  Friction has no potential: its generalized forces come, as ``Q`` from ``Π``, from a function —
+Rayleigh's dissipation function ``ℛ = ½ Σ_γ f_v (q̇^γ)²``, ``Q^f_γ = −∂ℛ/∂q̇^γ`` — and the dry part
+``−f_c sgn q̇^γ`` (the derivative of ``f_c |q̇^γ|``, written out;
+:func:`~eombench.methods.kinematics.dissipation_forces`).
+
 Constraints (10.40).  For a robot whose tree coordinates are tied by
 holonomic constraints ``f^ν(q) = 0``, the generalized reaction of the cuts is
 formed as the handout writes it, by differentiating the constraint functions
@@ -97,15 +104,19 @@ from eombench.methods.kinematics import (
     angular_velocity_coefficients,
     constraint_equations,
     coordinates,
+    dissipation_forces,
     forward_kinematics,
     gravity,
     moved_by,
+    rotor_inertias,
 )
 from eombench.methods.steps import (
     Quantity,
     Step,
     constrained,
     describe_cuts,
+    joint_dynamics_intermediates,
+    joint_dynamics_step,
     matrix,
     nonzero,
     per_coordinate,
@@ -167,6 +178,9 @@ class Method(FormationMethod):
                         if spinning[i] and alpha in axes[i] and gamma in axes[i]:
                             total = total + Omega[i][alpha].dot(b[i][gamma])
                 a[alpha][gamma] = a[gamma][alpha] = total
+        rotors = rotor_inertias(robot, backend)                   # (10.8) a rotor on joint γ: I_a on a_γγ
+        for gamma, inertia in rotors.items():
+            a[gamma][gamma] = a[gamma][gamma] + inertia
 
         # ∂a_αβ/∂q^γ, each distinct one once (α ≤ β), and only where q^γ can change a_αβ: joint γ strictly
         # below the upper of α, β, moving a body that both carry (a rigid motion leaves each term unchanged).
@@ -224,7 +238,11 @@ class Method(FormationMethod):
                 if not backend.is_zero(derivative):
                     reaction[gamma] = reaction[gamma] + lam * derivative
 
-        # (10.9) Σ_α a_αγ q̈^α + Σ_α Γ_αα,γ (q̇^α)² + 2 Σ_{α<β} Γ_αβ,γ q̇^α q̇^β − Q_γ − τ_γ (− λ_ν ∂f^ν/∂q^γ)
+        # Q^f_γ = −∂ℛ/∂q̇^γ − f_c sgn q̇^γ: the friction, from Rayleigh's dissipation function and the dry part
+        R, friction = dissipation_forces(robot, backend, x.qd)
+
+        # (10.9) Σ_α a_αγ q̈^α + Σ_α Γ_αα,γ (q̇^α)² + 2 Σ_{α<β} Γ_αβ,γ q̇^α q̇^β − Q_γ − τ_γ (− Q^f_γ)
+        # (− λ_ν ∂f^ν/∂q^γ)
         residuals = []
         for gamma in range(n):
             total = backend.zero
@@ -238,12 +256,17 @@ class Method(FormationMethod):
                         rates = x.qd[alpha] * x.qd[beta]
                         total = total + (symbol * rates if alpha == beta else symbol * (2 * rates))
             total = total - Q[gamma] - x.tau[gamma]
+            if gamma in friction:
+                total = total + friction[gamma]
             residuals.append(total - reaction[gamma] if f else total)
 
         intermediates = {"T_alpha(i)": T, "Omega_alpha(i)": Omega, "b_alpha(i)": b, "a": a, "da/dq": da,
                          "Pi": Pi, "dPi/dq": dPi_dq}
         if f:
             intermediates.update({"f": f, "df/dq": df_dq, "lambda df/dq": reaction})
+        intermediates.update(joint_dynamics_intermediates(rotors, friction))
+        if R is not None:
+            intermediates["R"] = R
         return Formed(
             method=self.name, robot=robot, backend=backend, coordinates=x, residuals=residuals,
             metric_tensor=a, christoffel=christoffel, generalized_forces=Q, intermediates=intermediates,
@@ -276,6 +299,10 @@ class Method(FormationMethod):
             Step("Generalized forces", "(10.10)", "Π = −Σ_i m_i g·r_i and Q_γ = −∂Π/∂q^γ.",
                  [Quantity("Π", r"\Pi", it["Pi"]), Quantity("Q", "Q", matrix(formed.generalized_forces))]),
         ]
+        steps += joint_dynamics_step(formed, "A rotor on joint γ adds the constant I_a to a_γγ (10.8), so no "
+                                     "derivative of a changes; friction has no potential: Q^f_γ = −∂ℛ/∂q̇^γ − f_c sgn "
+                                     "q̇^γ, with Rayleigh's ℛ = ½ Σ f_v (q̇^γ)²; D_γ = −Q^f_γ joins the left side.",
+                                     "(10.8), (10.10)")
         if constrained(formed):
             steps.append(Step(
                 "Constraint equations and the multiplier term", "(10.40)",

@@ -37,6 +37,12 @@ The equations of motion are ``τ(q, q̇, q̈) − τ = 0``; the method
 gives no ``a``, ``Γ``, ``Q`` of its own: the harness reads them off as
 ``a = ∂τ/∂q̈``, ``Γ_αβ,γ = ½ ∂²τ_γ/∂q̇^α∂q̇^β``, ``Q = −τ(q, 0, 0)``.
 
+Rotors and joint friction.  Joint ``γ``'s drive turns the rotor on it (armature ``I_a``, turning with
+``q̇^γ`` about the axis) and overcomes the joint's friction, the pair of couples (forces) ``∓D_γ z`` across the
+joint (``D_γ = f_v q̇^γ + f_c sgn q̇^γ``): the moment the joint transmits along its axis is ``z·n_γ``, and the
+drive is ``τ_γ = z·n_γ + I_a q̈^γ + D_γ``.  In the ``mhg`` passes ``I_a`` is on the diagonal of its column
+``M e_γ`` and ``D_γ`` in ``h``, the forces that depend on ``q̇`` (``h = C q̇ + D``).
+
 Asked for ``M``, ``h``, ``g`` (the ``mhg`` target), the method forms them by its own recursion, as Walker and
 Orin's first method does, instead of differentiating the full ``τ``: ``g = τ(q, 0, 0)`` by one pass with
 gravity alone, ``h = C(q, q̇) q̇`` by one pass at ``q̈ = 0`` without gravity, and column ``α`` of ``M`` by one
@@ -57,12 +63,22 @@ from __future__ import annotations
 
 from eombench.methods.algebra import Backend, Vec
 from eombench.methods.base import MHG, FormationMethod, Formed
-from eombench.methods.kinematics import BodyFrame, coordinates, cut_reactions, forward_kinematics, gravity
+from eombench.methods.kinematics import (
+    BodyFrame,
+    coordinates,
+    cut_reactions,
+    forward_kinematics,
+    gravity,
+    joint_friction,
+    rotor_inertias,
+)
 from eombench.methods.steps import (
     Quantity,
     Step,
     constrained,
     describe_cuts,
+    joint_dynamics_intermediates,
+    joint_dynamics_step,
     multiplier_part,
     per_body,
     per_coordinate,
@@ -241,12 +257,19 @@ class Method(FormationMethod):
                 f[b.parent] = f[b.parent] + f_in_parent
                 n[b.parent] = n[b.parent] + b.R_local @ n[b.index] + b.p_local.cross(f_in_parent)
         tau = [b.axis_local.dot(n[b.index] if b.revolute else f[b.index]) for b in bodies]
+        # the drive also turns the joint's rotor and overcomes its friction: τ_γ = z·n_γ + I_a q̈^γ + D_γ
+        rotors, friction = rotor_inertias(robot, backend), joint_friction(robot, backend, x.qd)
+        for gamma, inertia in rotors.items():
+            tau[gamma] = tau[gamma] + inertia * x.qdd[gamma]
+        for gamma, drag in friction.items():
+            tau[gamma] = tau[gamma] + drag
 
         return Formed(
             method=self.name, robot=robot, backend=backend, coordinates=x,
             residuals=[tau[g] - x.tau[g] for g in range(robot.dof)],
             intermediates={"omega(i)": omega, "omega_dot(i)": omega_dot, "v_dot(i)": v_dot,
                            "F(i)": force, "N(i)": moment, "f(i)": f, "n(i)": n, "tau": tau,
+                           **joint_dynamics_intermediates(rotors, friction),
                            **({"external (i, f_e, n_e)": external} if external else {})},
         )
 
@@ -268,6 +291,12 @@ class Method(FormationMethod):
             inward(bodies, f, n)
             columns.append(drives(bodies, f, n, backend.zero))
         M = [[columns[alpha][gamma] for alpha in range(nq)] for gamma in range(nq)]
+        # the joints' rotors on the diagonal of M, their friction in h = C q̇ + D
+        rotors, friction = rotor_inertias(robot, backend), joint_friction(robot, backend, x.qd)
+        for gamma, inertia in rotors.items():
+            M[gamma][gamma] = M[gamma][gamma] + inertia
+        for gamma, drag in friction.items():
+            h[gamma] = h[gamma] + drag
         # (10.40) the cuts' reactions through the same inward pass
         f, n = [None] * nq, [None] * nq
         external = self._external_loads(robot, backend, bodies, x, f, n)
@@ -277,6 +306,7 @@ class Method(FormationMethod):
                      + reaction[gamma] - x.tau[gamma] for gamma in range(nq)]
         return Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=residuals,
                       mhg=MHG(M, h, g), intermediates={"M columns (α)": columns, "h": h, "g": g,
+                                                       **joint_dynamics_intermediates(rotors, friction),
                                                        **({"external (i, f_e, n_e)": external} if external else {})})
 
     @staticmethod
@@ -314,14 +344,18 @@ class Method(FormationMethod):
             Step("Joint drives", "(10.9)", "τ_γ = z·n_γ (revolute) or z·f_γ (prismatic): the inverse dynamics.",
                  per_coordinate(it["tau"], "τ_{}", r"\tau_{{{}}}")),
         ]
+        drives = steps[4]
+        steps[4:4] = joint_dynamics_step(formed, "The drive of joint γ also turns its rotor (armature I_a) and "
+                                         "overcomes its friction, couples ∓D_γ z across the joint (D_γ = f_v q̇^γ + "
+                                         "f_c sgn q̇^γ): τ_γ = z·n_γ + I_a q̈^γ + D_γ.", "(10.9), (10.10)")
         if not constrained(formed):
             return steps
         steps[3].text = ("f_i = F_i − f_e(i) + Σ_k R_k f_k and n_i = N_i + c_i × F_i − n_e(i) + Σ_k ( R_k n_k + "
                          "p_k × R_k f_k ), the external loads of the cut on the bodies it acts on (zero elsewhere).")
         steps[3].equations += ", (10.40)"
-        steps[4].equations = "(10.9), (10.40)"
-        steps[4].text = ("τ_γ = z·n_γ (revolute) or z·f_γ (prismatic): the inverse dynamics of the tree under the "
-                         "cut's load, τ_γ(q, q̇, q̈, λ) = Σ a q̈ + ΣΣ Γ q̇ q̇ − Q_γ − λ_ν ∂f^ν/∂q^γ.")
+        drives.equations = "(10.9), (10.40)"
+        drives.text = ("τ_γ = z·n_γ (revolute) or z·f_γ (prismatic): the inverse dynamics of the tree under the "
+                       "cut's load, τ_γ(q, q̇, q̈, λ) = Σ a q̈ + ΣΣ Γ q̇ q̇ − Q_γ − λ_ν ∂f^ν/∂q^γ.")
         quantities, used = [], set()
         for i, f_e, n_e in it.get("external (i, f_e, n_e)", []):
             tag = unique(f"{i + 1}", used)
