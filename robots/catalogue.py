@@ -14,6 +14,12 @@ A *spec* is one of
   floats (a URDF ``floating`` joint from ``world``, an MJCF ``<freejoint/>``, a table's ``base: floating``)
   needs no suffix.
 
+The catalogue's named robots are the rigid bodies of their files: what some files add at the joints — the
+viscous damping of ``iiwa`` (0.5 on every joint), ``panda`` (0.003) and ``double_pendulum`` (0.05) in their URDF
+``<dynamics>`` — is left out (:meth:`~eombench.robots.model.Robot.rigid_bodies`), so that the benchmark compares
+what every method and peer forms, and its rows stay those of the rigid bodies.  A file given by its path is read
+whole, armature, damping and friction included (:class:`~eombench.robots.model.Joint`).
+
 Robots are immutable, so each is built once per process and then shared.
 """
 
@@ -405,7 +411,8 @@ def _set_free(robot: Robot) -> Robot:
 
 @functools.cache
 def _catalogue_robot(name: str) -> Robot:
-    return validate(_BY_NAME[name].build())
+    """The named robot: its file's rigid bodies (the module docstring)."""
+    return validate(_BY_NAME[name].build().rigid_bodies())
 
 
 @functools.lru_cache(maxsize=32)

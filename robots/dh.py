@@ -47,6 +47,14 @@ after the previous one:
   ``base``) before the row's DH transform: ``A_i = T(xyz) R_rpy A_i^DH``, with
   URDF's ``R_rpy = R_z(y) R_y(p) R_x(r)``.
 
+What a joint adds to the rigid bodies (:class:`~eombench.robots.model.Joint`): three optional columns, each
+``0`` by default and not negative, numbers or expressions of the declared ``parameters`` like every other entry —
+
+* ``armature``: the reflected inertia ``I_a = G² I_m`` of the joint's rotor (kg m², kg for a prismatic joint),
+  added to the diagonal of the metric tensor;
+* ``damping``: viscous friction ``f_v`` (N m s/rad, N s/m), the generalized force ``−f_v q̇``;
+* ``friction``: dry (Coulomb) friction ``f_c`` (N m, N), the generalized force ``−f_c sgn q̇``.
+
 The optional top-level ``constraints`` list closes loops and couples joints
 (:mod:`eombench.robots.constraints`); bodies are named by the ``name`` of the
 row whose link carries them, or ``base`` (the fixed base: the world frame):
@@ -121,6 +129,7 @@ from eombench.robots.model import (
     _matvec,
     _transpose,
     check_inertial,
+    check_joint_dynamics,
     rotation_rpy,
     validate,
 )
@@ -128,7 +137,9 @@ from eombench.robots.types import Mat3, Scalar, Vec3
 
 CONVENTIONS = ("standard", "modified")
 REQUIRED_COLUMNS = ("type", "a", "alpha", "d", "theta", "mass", "com", "inertia")
-OPTIONAL_COLUMNS = ("name", "lower", "upper", "parent", "origin")
+OPTIONAL_COLUMNS = ("name", "lower", "upper", "parent", "origin", "armature", "damping", "friction")
+JOINT_DYNAMICS_COLUMNS = ("armature", "damping", "friction")
+"""The optional columns of what a joint adds to the rigid bodies (the module docstring), each 0 by default."""
 FILE_KEYS = ("name", "convention", "gravity", "parameters", "base", "trunk", "joints", "constraints", "reference",
              "notes")
 BASE_KINDS = ("fixed", "floating")
@@ -164,6 +175,8 @@ class _Row(DHRow):
     """The ``parent`` column as written (``None``: the previous row)."""
     origin: tuple[Mat3, Vec3] | None = None
     """The ``origin`` column: rotation and translation in the parent's DH frame."""
+    joint_dynamics: tuple = (0, 0, 0)
+    """The ``armature``, ``damping`` and ``friction`` columns (0 where not given)."""
 
 
 class _Reader:
@@ -314,13 +327,15 @@ class _Reader:
         if parent is not None and (not isinstance(parent, str) or not parent.strip()):
             raise self.error(f"parent {parent!r} is not a joint name (or '{BASE}')", label)
         origin = self.placement(raw["origin"], "origin", label) if raw.get("origin") is not None else None
+        joint_dynamics = tuple(self.scalar(raw[key], key, label) if raw.get(key) is not None else 0
+                               for key in JOINT_DYNAMICS_COLUMNS)
         row = _Row(
             label=label, name=name or f"joint{index}", type=joint_type,
             a=self.scalar(raw["a"], "a", label), alpha=self.scalar(raw["alpha"], "alpha", label),
             d=self.scalar(raw["d"], "d", label), theta=self.scalar(raw["theta"], "theta", label),
             mass=self.scalar(raw["mass"], "mass", label), com=self.vector(raw["com"], "com", label),
             inertia=self.inertia(raw["inertia"], "inertia", label), lower=lower, upper=upper,
-            parent=parent.strip() if parent is not None else None, origin=origin)
+            parent=parent.strip() if parent is not None else None, origin=origin, joint_dynamics=joint_dynamics)
         # Mass and inertia are checked as given (a rotation changes neither the
         # principal moments nor the sign of the mass), so the error names the row.
         check_inertial(Link(row.name, row.mass, row.com, row.inertia), source=self.source, element=label)
@@ -430,7 +445,8 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
         prismatic joint ``d`` is), ``mass``, ``com`` (3 numbers) and ``inertia``
         (``Ixx Iyy Izz Ixy Ixz Iyz`` or a 3x3 matrix, about the centre of mass),
         both in DH link frame ``i`` of ``convention``; optional ``name``,
-        ``lower``, ``upper``, ``parent`` and ``origin`` (see the module docstring).
+        ``lower``, ``upper``, ``parent``, ``origin``, ``armature``, ``damping`` and ``friction`` (see the module
+        docstring).
     convention : {'standard', 'modified'}
         ``A_i = Rz(theta) Tz(d) Tx(a) Rx(alpha)`` or
         ``A_i = Rx(alpha_{i-1}) Tx(a_{i-1}) Rz(theta_i) Tz(d_i)``.
@@ -518,9 +534,12 @@ def from_dh(rows: Sequence[Mapping[str, Any]], *, convention: str = "standard", 
         index_of[row.name] = k
         com, inertia = _dh_point(dh_frame, row.com), _dh_rotation(dh_frame, row.inertia)
         links.append(Link(f"link{k}", _tidy(row.mass), _tidy_vec(com), _tidy_mat(inertia)))
+        armature, damping, friction = (_tidy(x) for x in row.joint_dynamics)
         joints.append(Joint(row.name, row.type, parent=parent, child=k, axis=(0, 0, 1),
                             origin_rotation=_tidy_mat(origin[0]), origin_xyz=_tidy_vec(origin[1]),
-                            lower=row.lower, upper=row.upper))
+                            lower=row.lower, upper=row.upper, armature=armature, damping=damping,
+                            friction=friction))
+        check_joint_dynamics(joints[-1], source=source, element=row.label)
     dh = DHTable(convention, tuple(DHRow(row.type, _tidy(row.a), _tidy(row.alpha), _tidy(row.d), _tidy(row.theta),
                                          _tidy(row.mass), _tidy_vec(row.com), _tidy_mat(row.inertia))
                                    for row in table)) if serial else None

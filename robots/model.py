@@ -408,6 +408,12 @@ class Robot:
         names = JOINT_DYNAMICS if name is None else (name,)
         return any(getattr(j, key) != 0 for j in self.joints for key in names)
 
+    def rigid_bodies(self) -> Robot:
+        """The robot without what its joints add (armature, damping, friction): its rigid bodies alone."""
+        if not self.has_joint_dynamics():
+            return self
+        return replace(self, joints=tuple(replace(j, armature=0, damping=0, friction=0) for j in self.joints))
+
     def friction_forces(self, qd, *, viscous: bool = True, dry: bool = True) -> np.ndarray:
         """The joints' friction ``D_γ = f_v q̇^γ + f_c sgn q̇^γ`` at the float rates ``qd`` (``viscous``, ``dry``:
         which parts), for a numeric robot: what the numeric checks compare an engine's friction with (the

@@ -215,6 +215,13 @@ class ReferenceEngine(abc.ABC):
 
     # -- the interface -------------------------------------------------------
     @classmethod
+    def friction_parts(cls, robot: Robot) -> tuple[list[str], list[str]]:
+        """The parts of ``robot``'s joint friction (``viscous``, ``dry``) the engine has a force law for, and those
+        it has not (:attr:`friction_terms`; :attr:`friction_left_out` says why)."""
+        present = [part for part, key in (("viscous", "damping"), ("dry", "friction")) if robot.has_joint_dynamics(key)]
+        return ([p for p in present if p in cls.friction_terms], [p for p in present if p not in cls.friction_terms])
+
+    @classmethod
     def limit_exceeded(cls, robot: Robot) -> str | None:
         """Why this engine cannot take ``robot`` at all (a limit of the library, or of the machine for it),
         in one line, or ``None``; asked before a model is built (the constructor raises

@@ -23,7 +23,8 @@ Checks on top of the exact ones of :mod:`eombench.benchmarks.harness.reduction`:
   symmetrized) the Christoffel symbols of ``a*`` — by central differences in ``p``, so within
   :data:`CHRISTOFFEL_TOLERANCE`;
 * along a short motion under gravity with no drives (:func:`simulate`), energy and constraint drift stay
-  within :data:`ENERGY_BOUND` and :data:`DRIFT_BOUND`.
+  within :data:`ENERGY_BOUND` and :data:`DRIFT_BOUND` — with joint damping, the energy plus the work the
+  damping took out, ``∫ q̇·f_v q̇ dt``, integrated with the motion.
 """
 
 from __future__ import annotations
@@ -305,7 +306,12 @@ class Motion:
 def simulate(graph, robot, state: ConsistentState, seconds: float = SIMULATED_SECONDS, frames: int = 25) -> Motion:
     """Integrate (10.40) under gravity with no drives from ``state`` (DOP853, ``rtol = 1e-11``); the KKT
     accelerations of :func:`method_dynamics` (the formed result's ``M``, ``h``, ``g`` and multiplier terms,
-    the harness's ``J`` at acceleration level), no stabilization."""
+    the harness's ``J`` at acceleration level), no stabilization.
+
+    Joint friction: the viscous part stays in the motion, and the work it does, ``W = ∫ q̇·f_v q̇ dt``, is
+    integrated beside it, so that ``E + W`` is what must stay constant; the dry part ``f_c sgn q̇`` is taken out
+    of ``h`` (the model's, :meth:`~eombench.robots.model.Robot.friction_forces`) — its sign makes a joint stick,
+    which an integrator of (10.40) does not resolve, and the check is of the bodies' dynamics."""
     from scipy.integrate import solve_ivp  # 0.36 s, only for a simulated motion
 
     numeric = robot.numeric() if robot.is_parametric else robot     # the graph keeps robot's parameters
@@ -313,25 +319,27 @@ def simulate(graph, robot, state: ConsistentState, seconds: float = SIMULATED_SE
     n = robot.dof
     Pi = potential_energy(numeric)
     zero = np.zeros(n)
+    dry = numeric.has_joint_dynamics("friction")
 
     def rhs(_, x):
-        q, qd = x[:n], x[n:]
+        q, qd = x[:n], x[n:2 * n]
         terms = formed_terms(graph, robot, q[None, :], qd[None, :])
-        qdd, _ = kkt_forward_dynamics(terms.M[0], terms.h[0], terms.g[0], N.J(q), N.Jdot_qd(q, qd), zero,
+        h = terms.h[0] - numeric.friction_forces(qd, viscous=False) if dry else terms.h[0]
+        qdd, _ = kkt_forward_dynamics(terms.M[0], h, terms.g[0], N.J(q), N.Jdot_qd(q, qd), zero,
                                       reaction_jacobian=terms.J[0])
-        return np.concatenate([qd, qdd])
+        return np.concatenate([qd, qdd, [qd @ numeric.friction_forces(qd, dry=False)]])      # dW/dt = q̇·f_v q̇
 
     def energy(q, qd):
         M = formed_terms(graph, robot, q[None, :], qd[None, :]).M[0]
         return 0.5 * qd @ M @ qd + float(Pi(q))
 
     t_eval = np.linspace(0.0, seconds, frames)
-    solution = solve_ivp(rhs, (0.0, seconds), np.concatenate([state.q, state.qd]), method="DOP853", rtol=1e-11,
-                         atol=1e-12, t_eval=t_eval)
-    qs, qds = solution.y[:n].T, solution.y[n:].T
-    energies = np.array([energy(q, qd) for q, qd in zip(qs, qds)])
+    solution = solve_ivp(rhs, (0.0, seconds), np.concatenate([state.q, state.qd, [0.0]]), method="DOP853",
+                         rtol=1e-11, atol=1e-12, t_eval=t_eval)
+    qs, qds, work = solution.y[:n].T, solution.y[n:2 * n].T, solution.y[2 * n]
+    energies = np.array([energy(q, qd) for q, qd in zip(qs, qds)]) + work         # E + the damping's work
     potentials = np.array([float(Pi(q)) for q in qs])
-    kinetic = energies - potentials
+    kinetic = energies - work - potentials
     scale = max(float(np.max(np.abs(kinetic))) + float(np.ptp(potentials)), 1e-300)
     drift = max(float(np.max(np.abs(N.f(q)), initial=0.0)) for q in qs) / length_scale(numeric)
     return Motion(solution.t, qs, float(np.max(np.abs(energies - energies[0]))) / scale, drift)

@@ -51,8 +51,11 @@ FINGERPRINT_SEED = 11
 def fingerprint(values: dict, qd=None) -> list[float]:
     """A short projection of a result, the same for every cell of a robot, to compare any two cells
     (reports' method × method matrix): at each state ``a·w``, ``h(q̇)`` and ``Q`` — from ``a``, ``Γ``, ``Q`` at
-    the rates ``qd`` (the canonical target), or from ``M``, ``h``, ``g`` formed at those rates (``mhg``)."""
+    the rates ``qd`` (the canonical target; with the joints' friction ``D`` at those rates where the values carry
+    it), or from ``M``, ``h``, ``g`` formed at those rates (``mhg``)."""
     terms = engine_terms(values, qd) if qd is not None else {k: np.asarray(values[k], dtype=float) for k in "Mhg"}
+    if qd is not None and "D" in values:      # the joints' friction at those rates: h = C q̇ + D, as the mhg target's
+        terms["h"] = terms["h"] + np.asarray(values["D"], dtype=float)
     n = terms["g"].shape[1]
     w = np.random.default_rng(FINGERPRINT_SEED).uniform(0.5, 1.5, n)
     return np.concatenate([terms["M"] @ w, terms["h"], -terms["g"]], axis=1).ravel().tolist()

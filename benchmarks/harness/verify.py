@@ -165,16 +165,14 @@ friction_terms`."""
 def friction_notes(robot, engine_names) -> dict:
     """For a robot with joint friction, per engine: the parts of ``D`` compared with the model's and those left
     out, with why (the engine has no force law for them); ``{}`` without friction."""
-    present = [part for part, key in (("viscous", "damping"), ("dry", "friction")) if robot.has_joint_dynamics(key)]
-    if not present:
-        return {}
     notes = {}
     for name in engine_names:
         engine = get_engine(name)
-        left = [part for part in present if part not in engine.friction_terms]
-        notes[name] = {"compared": [FRICTION_PARTS[p] for p in present if p in engine.friction_terms],
-                       "left out": [FRICTION_PARTS[p] for p in left],
-                       **({"why": engine.friction_left_out or f"{name} has no such force law"} if left else {})}
+        compared, left = engine.friction_parts(robot)
+        if compared or left:
+            notes[name] = {"compared": [FRICTION_PARTS[p] for p in compared],
+                           "left out": [FRICTION_PARTS[p] for p in left],
+                           **({"why": engine.friction_left_out or f"{name} has no such force law"} if left else {})}
     return notes
 
 

@@ -35,7 +35,10 @@ import time
 
 from eombench.benchmarks.results.schema import NO_PEER_FORMS, TERMS
 from eombench.methods.base import FormationMethod, Formed
-from eombench.robots.model import Robot
+from eombench.robots.model import JOINT_DYNAMICS, Robot
+
+_JOINT_DYNAMICS_WORDS = {"armature": "rotor inertia I_a", "damping": "viscous friction f_v q̇",
+                         "friction": "dry friction f_c sgn q̇"}
 
 UNAVAILABLE = "unavailable"
 NOT_APPLICABLE = "not applicable"
@@ -74,6 +77,11 @@ class Peer(FormationMethod):
     ``v = S(q) q̇``, or eombench's six free-joint coordinates as joints of its own)?  Otherwise a floating robot is
     not applicable, with :attr:`fixed_base_only` as the reason."""
     fixed_base_only: str = "it forms fixed-base robots only, and this robot's base floats"
+    joint_dynamics: tuple[str, ...] = ()
+    """What the tool forms of what the joints add to the rigid bodies (``armature``, ``damping``, ``friction``:
+    :data:`~eombench.robots.model.JOINT_DYNAMICS`); a robot whose joints carry anything else is not applicable —
+    the peer's equations would be another robot's (the rigid bodies'), and a comparison would not be like with
+    like."""
 
     def __init__(self) -> None:
         self._import_s: float | None = None
@@ -121,6 +129,11 @@ class Peer(FormationMethod):
             return "it forms open trees only, and this robot has constraints (closed loops or coupled joints)"
         if robot is not None and robot.floating and not cls.floating:
             return cls.fixed_base_only
+        missing = [key for key in JOINT_DYNAMICS if key not in cls.joint_dynamics and robot is not None
+                   and robot.has_joint_dynamics(key)]
+        if missing:
+            return (f"it forms the rigid bodies, and this robot's joints carry {', '.join(missing)} "
+                    f"({', '.join(_JOINT_DYNAMICS_WORDS[key] for key in missing)})")
         return None
 
     def limitation(self, robot: Robot, target: str) -> str | None:

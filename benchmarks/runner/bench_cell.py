@@ -133,6 +133,8 @@ def check_cell(cell: Formation) -> dict:
         read_off, checks = reduction.float_reduction(formed, q_states, graph=residual_graph)
         out["values"] = {"residuals": _values(read_off),
                          "canonical": _values(_evaluate_entries(target_graph, robot, q_states))}
+        if reduction.has_friction(robot):     # the model's D at the check rates, for the fingerprint's h = C q̇ + D
+            out["values"]["residuals"]["D"] = [robot.friction_forces(r).tolist() for r in check_rates(robot, STATES)]
     else:
         q, qd, qdd = (np.array(x) for x in zip(*tau_states(robot)))
         if target == "tau":          # the structure and τ at the states from one evaluation of the residuals
@@ -247,7 +249,10 @@ def run_reference(spec: dict) -> dict:
     ``canonical`` target: the reference method's ``a``, ``Γ^s``, ``Q`` and each engine's ``M``,
     ``h = C(q, q̇) q̇``, ``g``.  ``tau`` and ``mhg`` targets: no symbolic formation — each engine's
     ``M``, ``h``, ``g`` at the tau states (and its inverse dynamics ``τ = M q̈ + h + g``), the first
-    engine that takes the robot (Pinocchio) as the reference.
+    engine that takes the robot (Pinocchio) as the reference.  For a robot with joint friction those targets'
+    ``h`` is ``C q̇ + D`` (:func:`~eombench.benchmarks.harness.canonical.mhg_terms`), the engine's friction ``D``
+    added; an engine without a force law for a part of the robot's friction (MuJoCo's ``frictionloss``) has no
+    ``h`` or ``τ`` to compare, and is left out of them with its reason.
     """
     begin_formation()
     robot = get_robot(spec["robot"]).numeric()
@@ -270,13 +275,18 @@ def run_reference(spec: dict) -> dict:
             out["qd"] = qd.tolist()
     consistent = consistent_check_states(robot) if robot.constraints else None
     for name in CELL_ENGINES:                     # M, h = C(q, q̇) q̇ and g of each engine at the check states
+        lacking = _friction_lacking(robot, name) if target != "canonical" else None
+        if lacking:
+            out["engine_errors"][name] = lacking
+            continue
         try:
             with get_engine(name)(robot) as engine:
                 results = [engine.evaluate(qs, qds) for qs, qds in zip(q, qd)]
-                terms = {"M": [r.M.tolist() for r in results], "h": [r.h.tolist() for r in results],
+                h = [r.h if target == "canonical" or r.friction is None else r.h + r.friction for r in results]
+                terms = {"M": [r.M.tolist() for r in results], "h": [x.tolist() for x in h],
                          "g": [r.g.tolist() for r in results]}
                 if target == "tau":
-                    terms["tau"] = [(r.M @ a + r.h + r.g).tolist() for r, a in zip(results, qdd)]
+                    terms["tau"] = [(r.M @ a + x + r.g).tolist() for r, a, x in zip(results, qdd, h)]
                 if consistent is not None:
                     terms["qdd"] = _engine_qdd(engine, consistent)
             out["engines"][name] = terms
@@ -294,6 +304,17 @@ def run_reference(spec: dict) -> dict:
     if consistent is not None:           # (10.40): Pinocchio's hard constrained dynamics is the reference q̈
         out["values"]["qdd"] = out["engines"].get("pinocchio", {}).get("qdd")
     return out
+
+
+def _friction_lacking(robot, name: str) -> str | None:
+    """Why engine ``name`` has no ``h = C q̇ + D`` of ``robot`` (a part of its joints' friction it has no force law
+    for), or ``None``."""
+    engine = get_engine(name)
+    _, parts = engine.friction_parts(robot)
+    if not parts:
+        return None
+    return (f"{name} has no {' or '.join(parts)} friction force law ({engine.friction_left_out or 'none'}): no h "
+            "or τ of this robot's joints to compare with")
 
 
 def _engine_qdd(engine, states) -> list | None:
