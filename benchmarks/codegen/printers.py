@@ -278,8 +278,8 @@ def _casadi_python(ca, fn, f: Function, n: int) -> str:
     """One NumPy line per instruction of ``fn`` (``w<slot>`` are casadi's work entries)."""
     binary = {ca.OP_ADD: "{} + {}", ca.OP_SUB: "{} - {}", ca.OP_MUL: "{} * {}", ca.OP_DIV: "{} / {}",
               ca.OP_POW: "{} ** {}", ca.OP_CONSTPOW: "{} ** {}"}
-    unary = {ca.OP_SIN: "sin({})", ca.OP_COS: "cos({})", ca.OP_SIGN: "sign({})", ca.OP_NEG: "-{}", ca.OP_SQ: "{0} * {0}",
-             ca.OP_TWICE: "2.0 * {}", ca.OP_INV: "1.0 / {}", ca.OP_ASSIGN: "{}"}
+    unary = {ca.OP_SIN: "sin({})", ca.OP_COS: "cos({})", ca.OP_SIGN: "sign({})", ca.OP_NEG: "-{}",
+             ca.OP_SQ: "{0} * {0}", ca.OP_TWICE: "2.0 * {}", ca.OP_INV: "1.0 / {}", ca.OP_ASSIGN: "{}"}
     body = [f"    {a} = _as_states({a}, {n})" for a in f.inputs]
     body.append(f"    {f.output} = _empty({', '.join(f.inputs)}, {f.shape!r})")
     flat = f"{f.output}.reshape({f.output}.shape[:-{len(f.shape)}] + (-1,))" if len(f.shape) == 2 else f.output

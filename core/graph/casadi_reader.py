@@ -221,8 +221,8 @@ def graph_of_function(ca, f, names: list[str], n_outputs: int) -> Graph | None:
     rows, constants = read
     op, i0, i1, i2 = (np.ascontiguousarray(rows[:, j]) for j in range(4))
 
-    supported = {ca.OP_ADD, ca.OP_MUL, ca.OP_SUB, ca.OP_SIN, ca.OP_COS, ca.OP_SIGN, ca.OP_INPUT, ca.OP_OUTPUT, ca.OP_CONST,
-                 ca.OP_NEG, ca.OP_TWICE, ca.OP_DIV, ca.OP_INV, ca.OP_SQ, ca.OP_CONSTPOW, ca.OP_POW}
+    supported = {ca.OP_ADD, ca.OP_MUL, ca.OP_SUB, ca.OP_SIN, ca.OP_COS, ca.OP_SIGN, ca.OP_INPUT, ca.OP_OUTPUT,
+                 ca.OP_CONST, ca.OP_NEG, ca.OP_TWICE, ca.OP_DIV, ca.OP_INV, ca.OP_SQ, ca.OP_CONSTPOW, ca.OP_POW}
     if not np.isin(op, list(supported)).all():
         return None
     is_output = op == ca.OP_OUTPUT

@@ -129,3 +129,72 @@ class FlippedReaction(FormationMethod):
             term = term + backend.diff(E0, lam) * lam
         residuals = [E0 - 2 * term] + list(formed.residuals[1:])
         return dataclasses.replace(formed, method=self.name, residuals=residuals)
+
+
+class _JointDynamicsWrong(FormationMethod):
+    """Newton–Euler whose residuals carry the joints' friction or armature wrongly, in one known way: the
+    residuals of the rigid bodies (:meth:`Robot.rigid_bodies`) plus :meth:`_extra` of the model's terms."""
+
+    equations = ("10.9",)
+
+    def _form(self, robot, backend):
+        from eombench.methods.kinematics import joint_friction, rotor_inertias
+
+        rigid = NewtonEuler()._form(robot.rigid_bodies(), backend)
+        x = rigid.coordinates
+        E = list(rigid.residuals)
+        for gamma, term in self._extra(robot, joint_friction(robot, backend, x.qd), rotor_inertias(robot, backend),
+                                       x).items():
+            E[gamma] = E[gamma] + term
+        return dataclasses.replace(rigid, method=self.name, robot=robot, residuals=E)
+
+    def _extra(self, robot, friction: dict, rotors: dict, x) -> dict:
+        raise NotImplementedError
+
+
+class FrictionLeftOut(_JointDynamicsWrong):
+    """The rotors' armature right, the joints' friction left out."""
+
+    name = "friction_left_out"
+    title = "Newton–Euler without the joints' friction (wrong on purpose)"
+
+    def _extra(self, robot, friction, rotors, x):
+        return {g: inertia * x.qdd[g] for g, inertia in rotors.items()}
+
+
+class FrictionAgainst(_JointDynamicsWrong):
+    """The joints' friction with the wrong sign (it drives the motion)."""
+
+    name = "friction_against"
+    title = "Newton–Euler with the joints' friction of the wrong sign (wrong on purpose)"
+
+    def _extra(self, robot, friction, rotors, x):
+        out = {g: inertia * x.qdd[g] for g, inertia in rotors.items()}
+        for g, drag in friction.items():
+            out[g] = out.get(g, 0) - drag
+        return out
+
+
+class FrictionOnTheNextJoint(_JointDynamicsWrong):
+    """Joint γ's friction put in the equation of coordinate γ + 1 (the last one's in the first)."""
+
+    name = "friction_on_the_next_joint"
+    title = "Newton–Euler with each joint's friction in the next equation (wrong on purpose)"
+
+    def _extra(self, robot, friction, rotors, x):
+        out = {g: inertia * x.qdd[g] for g, inertia in rotors.items()}
+        for g, drag in friction.items():
+            k = (g + 1) % robot.dof
+            out[k] = out.get(k, 0) + drag
+        return out
+
+
+class ArmatureLeftOut(_JointDynamicsWrong):
+    """The joints' friction right, the rotors' armature left out: still form (10.9), only another method or an
+    engine finds it (in ``a``)."""
+
+    name = "armature_left_out"
+    title = "Newton–Euler without the rotors' armature (wrong on purpose)"
+
+    def _extra(self, robot, friction, rotors, x):
+        return dict(friction)
