@@ -28,7 +28,8 @@ from pathlib import Path
 
 import sympy as sp
 
-from eombench.benchmarks.harness.canonical import canonical_form
+from eombench import notation
+from eombench.benchmarks.harness.canonical import canonical_form, friction_entries
 from eombench.methods.registry import get_method
 from eombench.methods.steps import (
     Quantity,
@@ -91,20 +92,24 @@ def canonical_steps(formed) -> list[Step]:
 
     form = canonical_form(formed)
     n = formed.robot.dof
+    friction = friction_entries(form)
     quantities = ([Quantity("a", "a", sp.Matrix(n, n, lambda al, g: form.a[al][g]))]
                   + [Quantity(f"[Γ_αβ,{g + 1}]", rf"\left[\Gamma_{{\alpha\beta,{g + 1}}}\right]",
                               sp.Matrix(n, n, lambda al, be: form.gamma[al][be][g])) for g in range(n)]
-                  + [Quantity("Q", "Q", sp.Matrix(form.Q))])
+                  + [Quantity("Q", "Q", sp.Matrix(form.Q))]
+                  + [Quantity(notation.label("D", (g,)), notation.latex_label("D", (g,)), e) for g, e in friction])
+    besides = (" The joints' friction D_γ = f_v q̇^γ + f_c sgn q̇^γ, non-potential (10.10), is the rest of E: "
+               "Σ a q̈ + ΣΣ Γ q̇ q̇ + D = Q + τ (the harness checks it is the model's)." if friction else "")
     if form.J is None:
         return [Step("The form (10.9)", "(10.9)",
                      "Σ_α a_αγ q̈^α + Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β = Q_γ + τ_γ, with a = ∂E/∂q̈, Γ (symmetrized) = ½ ∂²E/∂q̇∂q̇ "
-                     "and Q = −E at q̇ = q̈ = τ = 0 of the method's equations E.", quantities)]
+                     "and Q = −E at q̇ = q̈ = τ = 0 of the method's equations E." + besides, quantities)]
     J = sp.Matrix(len(form.J), n, lambda nu, g: form.J[nu][g])
     reaction = J.T * sp.Matrix(list(formed.coordinates.lam))
     return [Step("The form (10.40)", "(10.40)",
                  "Σ_α a_αγ q̈^α + Σ_α Σ_β Γ_αβ,γ q̇^α q̇^β = Q_γ + τ_γ + λ_ν ∂f^ν/∂q^γ, with a = ∂E/∂q̈, Γ (symmetrized) "
                  "= ½ ∂²E/∂q̇∂q̇, Q = −E at q̇ = q̈ = τ = λ = 0 and the constraint Jacobian J_νγ = ∂f^ν/∂q^γ = "
-                 f"−∂E_γ/∂λ_ν of the method's equations E (rows {rows_text(formed.robot)}; columns γ).",
+                 f"−∂E_γ/∂λ_ν of the method's equations E (rows {rows_text(formed.robot)}; columns γ)." + besides,
                  quantities + [Quantity("J", "J", J),
                                Quantity("λ_ν ∂f^ν/∂q^γ", r"\lambda_\nu \frac{\partial f^\nu}{\partial q^\gamma}",
                                         reaction)])]

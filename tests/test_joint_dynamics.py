@@ -18,6 +18,7 @@ import pybullet_data
 import pytest
 import sympy as sp
 from plugins.wrong_methods import ArmatureLeftOut, FrictionAgainst, FrictionLeftOut, FrictionOnTheNextJoint
+from test_mjcf import _mujoco_terms
 from typer.testing import CliRunner
 
 import eombench
@@ -95,14 +96,16 @@ def with_dynamics(robot, *, armature=(), damping=(), friction=()):
                                                friction=value(friction, k)) for k, j in enumerate(robot.joints)))
 
 
-def mujoco_terms(model, q, qd):
-    """MuJoCo's ``qM`` (dense) and ``qfrc_bias − qfrc_passive`` of the model as compiled from its file."""
-    data = mujoco.MjData(model)
-    data.qpos[:], data.qvel[:] = q, qd
-    mujoco.mj_forward(model, data)
-    M = np.zeros((model.nv, model.nv))
-    mujoco.mj_fullM(model, data, M)
-    return M, data.qfrc_bias - data.qfrc_passive
+def assert_mujocos_terms_on_the_file(path: Path, formation, seed: int) -> None:
+    """``M`` and ``h + g`` of ``formation`` against MuJoCo's ``qM`` and ``qfrc_bias − qfrc_passive``, MuJoCo reading
+    the file itself, at five random states, to 1e-9 relative (the done-when of the issue)."""
+    model = mujoco.MjModel.from_xml_path(str(path))
+    rng = np.random.default_rng(seed)
+    for _ in range(5):
+        q, qd = rng.uniform(-1.5, 1.5, model.nq), rng.uniform(-2, 2, model.nv)
+        M, bias = _mujoco_terms(model, q, qd, passive=True)
+        assert relative_difference(formation.M(q), M) <= 1e-9
+        assert relative_difference(formation.h(q, qd) + formation.g(q), bias) <= 1e-9
 
 
 # ---------------------------------------------------------------------------
@@ -308,28 +311,18 @@ def test_verify_of_the_mjcf_arm_passes_and_compares_armature_and_damping(arm_fil
 def test_m_and_h_are_mujocos_qm_and_bias_minus_passive_on_the_file(arm_file, method, backend):
     """The done-when: the arm's ``M`` and ``h + g`` against MuJoCo's ``qM`` and ``qfrc_bias − qfrc_passive``, MuJoCo
     reading the file itself, to 1e-9 relative."""
-    model = mujoco.MjModel.from_xml_path(str(arm_file))
     formed = eombench.form(str(arm_file), method=method, backend=backend)
-    rng = np.random.default_rng(11)
-    for _ in range(5):
-        q, qd = rng.uniform(-1.5, 1.5, model.nq), rng.uniform(-2, 2, model.nv)
-        M, bias = mujoco_terms(model, q, qd)
-        assert relative_difference(formed.M(q), M) <= 1e-9
-        assert relative_difference(formed.h(q, qd) + formed.g(q), bias) <= 1e-9
-        assert np.abs(M - formed.M(q, ) + np.diag([0.05, 0.12, 0.3, 0.01])).max() > 0.01    # armature present
+    assert_mujocos_terms_on_the_file(arm_file, formed, seed=11)
+    q = np.full(4, 0.3)
+    rigid = eombench.form(load_mjcf(arm_file).rigid_bodies(), method=method, backend=backend)
+    assert np.allclose(formed.M(q) - rigid.M(q), np.diag([0.05, 0.12, 0.3, 0.01]), rtol=0, atol=1e-15)
 
 
 def test_a_model_from_the_wild_reachers_armature_and_damping():
     robot = get_robot(str(REACHER))
     assert [j.joint_dynamics for j in robot.joints] == [(1.0, 1.0, 0), (1.0, 1.0, 0), (0, 0, 0), (0, 0, 0)]
-    model = mujoco.MjModel.from_xml_path(str(REACHER))
-    formed = eombench.form(str(REACHER), method="newton_euler", backend="symengine")
-    rng = np.random.default_rng(2)
-    for _ in range(5):
-        q, qd = rng.uniform(-1, 1, model.nq), rng.uniform(-2, 2, model.nv)
-        M, bias = mujoco_terms(model, q, qd)
-        assert relative_difference(formed.M(q), M) <= 1e-9
-        assert relative_difference(formed.h(q, qd) + formed.g(q), bias) <= 1e-9
+    assert_mujocos_terms_on_the_file(REACHER, eombench.form(str(REACHER), method="newton_euler", backend="symengine"),
+                                     seed=2)
 
 
 def test_each_engine_carries_what_it_can_and_says_what_it_cannot():

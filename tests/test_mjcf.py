@@ -39,14 +39,15 @@ TOL = 1e-12
 # ---------------------------------------------------------------------------
 
 
-def _mujoco_terms(model, q, qd):
-    """``M`` and ``qfrc_bias`` of MuJoCo's own model at ``qpos = q``, ``qvel = qd``."""
+def _mujoco_terms(model, q, qd, *, passive: bool = False):
+    """``M`` and ``qfrc_bias`` of MuJoCo's own model at ``qpos = q``, ``qvel = qd`` (with ``passive``,
+    ``qfrc_bias − qfrc_passive``: the joints' damping moved to the left, as eombench's ``h + g`` has it)."""
     data = mujoco.MjData(model)
     data.qpos[:], data.qvel[:] = q, qd
     mujoco.mj_forward(model, data)
     M = np.zeros((model.nv, model.nv))
     mujoco.mj_fullM(model, data, M)
-    return M, data.qfrc_bias.copy()
+    return M, data.qfrc_bias - data.qfrc_passive if passive else data.qfrc_bias.copy()
 
 
 def _assert_same_dynamics(robot: Robot, model, states: int = 3, seed: int = 0) -> None:

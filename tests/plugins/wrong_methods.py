@@ -133,9 +133,11 @@ class FlippedReaction(FormationMethod):
 
 class _JointDynamicsWrong(FormationMethod):
     """Newton–Euler whose residuals carry the joints' friction or armature wrongly, in one known way: the
-    residuals of the rigid bodies (:meth:`Robot.rigid_bodies`) plus :meth:`_extra` of the model's terms."""
+    residuals of the rigid bodies (:meth:`Robot.rigid_bodies`) plus the rotors' ``I_a q̈^γ`` (unless
+    :attr:`armature` is false) and each joint's friction ``D_γ`` as :meth:`_moved` puts it."""
 
     equations = ("10.9",)
+    armature = True
 
     def _form(self, robot, backend):
         from eombench.methods.kinematics import joint_friction, rotor_inertias
@@ -143,13 +145,17 @@ class _JointDynamicsWrong(FormationMethod):
         rigid = NewtonEuler()._form(robot.rigid_bodies(), backend)
         x = rigid.coordinates
         E = list(rigid.residuals)
-        for gamma, term in self._extra(robot, joint_friction(robot, backend, x.qd), rotor_inertias(robot, backend),
-                                       x).items():
-            E[gamma] = E[gamma] + term
+        for gamma, inertia in (rotor_inertias(robot, backend) if self.armature else {}).items():
+            E[gamma] = E[gamma] + inertia * x.qdd[gamma]
+        for gamma, drag in joint_friction(robot, backend, x.qd).items():
+            moved = self._moved(robot, gamma, drag)
+            if moved is not None:
+                E[moved[0]] = E[moved[0]] + moved[1]
         return dataclasses.replace(rigid, method=self.name, robot=robot, residuals=E)
 
-    def _extra(self, robot, friction: dict, rotors: dict, x) -> dict:
-        raise NotImplementedError
+    def _moved(self, robot, gamma: int, drag):
+        """``(equation, term)`` of joint ``gamma``'s friction ``drag``, or ``None`` to leave it out."""
+        return gamma, drag
 
 
 class FrictionLeftOut(_JointDynamicsWrong):
@@ -158,8 +164,8 @@ class FrictionLeftOut(_JointDynamicsWrong):
     name = "friction_left_out"
     title = "Newton–Euler without the joints' friction (wrong on purpose)"
 
-    def _extra(self, robot, friction, rotors, x):
-        return {g: inertia * x.qdd[g] for g, inertia in rotors.items()}
+    def _moved(self, robot, gamma, drag):
+        return None
 
 
 class FrictionAgainst(_JointDynamicsWrong):
@@ -168,11 +174,8 @@ class FrictionAgainst(_JointDynamicsWrong):
     name = "friction_against"
     title = "Newton–Euler with the joints' friction of the wrong sign (wrong on purpose)"
 
-    def _extra(self, robot, friction, rotors, x):
-        out = {g: inertia * x.qdd[g] for g, inertia in rotors.items()}
-        for g, drag in friction.items():
-            out[g] = out.get(g, 0) - drag
-        return out
+    def _moved(self, robot, gamma, drag):
+        return gamma, -drag
 
 
 class FrictionOnTheNextJoint(_JointDynamicsWrong):
@@ -181,12 +184,8 @@ class FrictionOnTheNextJoint(_JointDynamicsWrong):
     name = "friction_on_the_next_joint"
     title = "Newton–Euler with each joint's friction in the next equation (wrong on purpose)"
 
-    def _extra(self, robot, friction, rotors, x):
-        out = {g: inertia * x.qdd[g] for g, inertia in rotors.items()}
-        for g, drag in friction.items():
-            k = (g + 1) % robot.dof
-            out[k] = out.get(k, 0) + drag
-        return out
+    def _moved(self, robot, gamma, drag):
+        return (gamma + 1) % robot.dof, drag
 
 
 class ArmatureLeftOut(_JointDynamicsWrong):
@@ -195,6 +194,4 @@ class ArmatureLeftOut(_JointDynamicsWrong):
 
     name = "armature_left_out"
     title = "Newton–Euler without the rotors' armature (wrong on purpose)"
-
-    def _extra(self, robot, friction, rotors, x):
-        return dict(friction)
+    armature = False
