@@ -129,3 +129,69 @@ class FlippedReaction(FormationMethod):
             term = term + backend.diff(E0, lam) * lam
         residuals = [E0 - 2 * term] + list(formed.residuals[1:])
         return dataclasses.replace(formed, method=self.name, residuals=residuals)
+
+
+class _JointDynamicsWrong(FormationMethod):
+    """Newton–Euler whose residuals carry the joints' friction or armature wrongly, in one known way: the
+    residuals of the rigid bodies (:meth:`Robot.rigid_bodies`) plus the rotors' ``I_a q̈^γ`` (unless
+    :attr:`armature` is false) and each joint's friction ``D_γ`` as :meth:`_moved` puts it."""
+
+    equations = ("10.9",)
+    armature = True
+
+    def _form(self, robot, backend):
+        from eombench.methods.kinematics import joint_friction, rotor_inertias
+
+        rigid = NewtonEuler()._form(robot.rigid_bodies(), backend)
+        x = rigid.coordinates
+        E = list(rigid.residuals)
+        for gamma, inertia in (rotor_inertias(robot, backend) if self.armature else {}).items():
+            E[gamma] = E[gamma] + inertia * x.qdd[gamma]
+        for gamma, drag in joint_friction(robot, backend, x.qd).items():
+            moved = self._moved(robot, gamma, drag)
+            if moved is not None:
+                E[moved[0]] = E[moved[0]] + moved[1]
+        return dataclasses.replace(rigid, method=self.name, robot=robot, residuals=E)
+
+    def _moved(self, robot, gamma: int, drag):
+        """``(equation, term)`` of joint ``gamma``'s friction ``drag``, or ``None`` to leave it out."""
+        return gamma, drag
+
+
+class FrictionLeftOut(_JointDynamicsWrong):
+    """The rotors' armature right, the joints' friction left out."""
+
+    name = "friction_left_out"
+    title = "Newton–Euler without the joints' friction (wrong on purpose)"
+
+    def _moved(self, robot, gamma, drag):
+        return None
+
+
+class FrictionAgainst(_JointDynamicsWrong):
+    """The joints' friction with the wrong sign (it drives the motion)."""
+
+    name = "friction_against"
+    title = "Newton–Euler with the joints' friction of the wrong sign (wrong on purpose)"
+
+    def _moved(self, robot, gamma, drag):
+        return gamma, -drag
+
+
+class FrictionOnTheNextJoint(_JointDynamicsWrong):
+    """Joint γ's friction put in the equation of coordinate γ + 1 (the last one's in the first)."""
+
+    name = "friction_on_the_next_joint"
+    title = "Newton–Euler with each joint's friction in the next equation (wrong on purpose)"
+
+    def _moved(self, robot, gamma, drag):
+        return (gamma + 1) % robot.dof, drag
+
+
+class ArmatureLeftOut(_JointDynamicsWrong):
+    """The joints' friction right, the rotors' armature left out: still form (10.9), only another method or an
+    engine finds it (in ``a``)."""
+
+    name = "armature_left_out"
+    title = "Newton–Euler without the rotors' armature (wrong on purpose)"
+    armature = False
