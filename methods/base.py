@@ -39,6 +39,7 @@ from eombench.methods.algebra import Backend
 from eombench.methods.backends import BACKENDS, get_backend
 from eombench.methods.kinematics import Coordinates
 from eombench.methods.steps import Step
+from eombench.robots.inertial import with_inertial_symbols
 from eombench.robots.model import Robot
 
 
@@ -90,6 +91,10 @@ class Formed:
     """``M``, ``h``, ``g`` as the method (or tool) formed them, where its own procedure forms those terms itself
     (the composite rigid bodies always; Newton–Euler asked for the ``mhg`` target; a peer of that target); else
     ``None``, and the harness reads them off the equations.  The harness checks them against that read-off."""
+    regressor: Regressor | None = None
+    """The regressor ``Y = ∂τ/∂π`` of the bodies' standard parameters (:mod:`eombench.robots.inertial`) as the
+    method formed it by a route of its own (Newton–Euler's per-body regressors, asked for the ``regressor``
+    target); else ``None``, and the harness reads it off the equations."""
 
     @property
     def forms_canonical(self) -> bool:
@@ -123,6 +128,15 @@ class MHG:
     g: list
 
 
+@dataclass(frozen=True)
+class Regressor:
+    """The regressor of ``τ = Y(q, q̇, q̈) π`` as backend expressions: ``Y[γ][j] = ∂τ_γ/∂π_j``, one column per standard
+    parameter of :func:`~eombench.robots.inertial.inertial_parameters` (ten per body with mass, Pinocchio's order),
+    free of the parameters — for a constrained robot that of its tree (``λ = 0``)."""
+
+    Y: list
+
+
 class FormationMethod(abc.ABC):
     """Base of every derivation plugin.
 
@@ -137,7 +151,8 @@ class FormationMethod(abc.ABC):
     equations: tuple[str, ...] = ()
     own_routes: tuple[str, ...] = ()
     """The targets whose terms the method forms by a route of its own rather than the harness's read-off of its
-    equations (``"mhg"``: ``M``, ``h``, ``g`` in :attr:`Formed.mhg`), by :meth:`_form_for` or in :meth:`_form`."""
+    equations (``"mhg"``: ``M``, ``h``, ``g`` in :attr:`Formed.mhg`; ``"regressor"``: ``Y`` in :attr:`Formed.regressor`),
+    by :meth:`_form_for` or in :meth:`_form`."""
     backends: tuple[str, ...] = tuple(BACKENDS)
     """The backends it forms on: every one (a method is written against :mod:`~eombench.methods.algebra`); a peer
     names its tool's own."""
@@ -150,10 +165,15 @@ class FormationMethod(abc.ABC):
         """Form the equations of motion of ``robot`` on ``backend``.
 
         ``target`` names the terms the caller will read: ``canonical`` (``a``, ``Γ``, ``Q``), ``mhg`` (``M``,
-        ``h``, ``g``) or ``tau`` (the inverse dynamics).  A method with its own route to a target's terms
-        (:meth:`_form_for`) forms them by it; every other formation is :meth:`_form`'s."""
+        ``h``, ``g``), ``tau`` (the inverse dynamics) or ``regressor`` (``Y = ∂τ/∂π``).  A method with its own route
+        to a target's terms (:meth:`_form_for`) forms them by it; every other formation is :meth:`_form`'s.  The
+        ``regressor`` target forms on the robot with its bodies' inertial parameters as symbols
+        (:func:`~eombench.robots.inertial.with_inertial_symbols`: ``m``, ``c``, ``J_C`` per body, the geometry
+        numeric), whatever robot is given: ``formed.robot`` is that robot."""
 
         backend = get_backend(backend)
+        if target == "regressor":
+            robot = with_inertial_symbols(robot)
         start = time.perf_counter()
         with backend.formation_context():
             formed = self._form_for(robot, backend, target) if target in self.own_routes else None
@@ -171,7 +191,8 @@ class FormationMethod(abc.ABC):
 
     def _form_for(self, robot: Robot, backend: Backend, target: str) -> Formed | None:
         """The method's own route to the terms of ``target``, one of :attr:`own_routes` (``mhg``:
-        :attr:`Formed.mhg` with its equations), or ``None`` where :meth:`_form` forms them already."""
+        :attr:`Formed.mhg` with its equations; ``regressor``: :attr:`Formed.regressor` with its equations, on the
+        robot with inertial symbols), or ``None`` where :meth:`_form` forms them already."""
         return None
 
     def steps(self, formed: Formed) -> list[Step]:

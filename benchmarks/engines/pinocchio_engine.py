@@ -131,6 +131,38 @@ class PinocchioEngine(ReferenceEngine):
                        self._to_engine_order(qdd, "qdd"))
         return self._to_robot_order(tau)
 
+    # -- the regressor of the standard parameters --------------------------------
+    def regressor(self, q, qd, qdd, bodies) -> np.ndarray:
+        """``Y`` of ``τ = Y π`` by ``pin.computeJointTorqueRegressor`` (robot order of rows): one block of ten columns
+        per 0-based body of ``bodies`` (eombench's bodies with mass, :func:`~eombench.robots.inertial.parameter_bodies`),
+        Pinocchio's block of that body's joint (``model.inertias[1:]``: a floating robot's trunk is the free flyer's);
+        each of Pinocchio's other blocks must be a massless joint's.  A floating robot's rows are
+        ``Tᵀ Y_e(q_e, T q̇, T q̈ + Ṫ q̇)``, as :meth:`inverse_dynamics`."""
+        if self.robot.floating:
+            q_e, v, T, dT = self.floating_state(q, qd)
+            a = T @ self._checked(qdd, "qdd") + dT @ self._checked(qd, "qd")
+            rows = T.T @ pin.computeJointTorqueRegressor(self.model, self.data, q_e, v, a)
+        else:
+            rows = pin.computeJointTorqueRegressor(self.model, self.data, self._to_engine_order(q, "q"),
+                                                   self._to_engine_order(qd, "qd"),
+                                                   self._to_engine_order(qdd, "qdd"))[self._engine_index]
+        blocks = self.parameter_blocks(bodies)
+        return np.concatenate([rows[:, 10 * (jid - 1):10 * jid] for jid in blocks], axis=1) if blocks else \
+            np.zeros((self.dof, 0))
+
+    def parameter_blocks(self, bodies) -> list[int]:
+        """Pinocchio's joint id of each 0-based body of ``bodies`` (the free flyer's for a floating robot's trunk),
+        after checking that every other joint of Pinocchio's model carries no mass."""
+        names = [self.robot.base.name if self.robot.floating and i == self.robot.base.trunk - 1
+                 else self.robot.joints[i].name for i in bodies]
+        ids = [self.model.getJointId(name) for name in names]
+        for jid in set(range(1, self.model.njoints)) - set(ids):
+            inertia = self.model.inertias[jid]
+            if inertia.mass != 0 or np.any(inertia.inertia != 0):
+                raise ModelError(f"Pinocchio's joint '{self.model.names[jid]}' carries mass ({inertia.mass:g} kg) "
+                                 "that no body of eombench's model has", source=self.robot.name)
+        return ids
+
     # -- constraints (10.40) ---------------------------------------------------
     def _joint_id(self, link: int) -> int:
         return 0 if link == 0 else self.model.getJointId(self.robot.joints[link - 1].name)

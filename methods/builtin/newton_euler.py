@@ -44,19 +44,36 @@ pass at ``q̇ = 0``, ``q̈ = e_α``, without gravity — in which only the subtr
 outward pass starts at ``α`` and its inward pass climbs from that subtree to the base.  The equations are then
 ``M q̈ + h + g − τ = 0``, and for a constrained robot they carry the cuts' reactions through the same inward pass.
 
+Asked for the regressor ``Y = ∂τ/∂π`` of the bodies' standard parameters (the ``regressor`` target;
+:mod:`eombench.robots.inertial`), the method forms it by its own recursion too (Atkeson, An & Hollerbach 1986): about
+its origin, in its axes, body ``i``'s force and moment are linear in its ten parameters ``π_i = (m, h = m c, Ī)``,
+
+.. math::
+
+    f_i = m\,\dot v_i + \dot\omega_i\times h + \omega_i\times(\omega_i\times h), \qquad
+    n_i = \bar I\dot\omega_i + \omega_i\times\bar I\omega_i + h\times\dot v_i ,
+
+so each of its ten columns is the spatial force ``(f, n)`` of a unit parameter at the body's motion of the outward
+pass (``v̇_i`` the acceleration of its origin, gravity in it); the column climbs to the base by the inward pass,
+``f ← R f``, ``n ← R n + p × f``, projected on each joint of its path: ``Y_γ,(i,k) = z·n`` (revolute) or ``z·f``
+(prismatic) for ``γ`` on the path of ``i``, zero elsewhere.  No derivative is taken.  The equations are then
+``Y π − τ = 0`` with ``π`` of the bodies' ``m``, ``c``, ``J_C``, and the cuts' reactions through the inward pass.
+
 References
 ----------
 J. Y. S. Luh, M. W. Walker, R. P. C. Paul, "On-line computational scheme for
 mechanical manipulators", J. Dyn. Sys. Meas. Control 102 (1980) 69–76.
 M. W. Walker, D. E. Orin, "Efficient dynamic computer simulation of robotic
 mechanisms", J. Dyn. Sys. Meas. Control 104 (1982) 205–211, method 1.
+C. G. Atkeson, C. H. An, J. M. Hollerbach, "Estimation of inertial parameters of manipulator loads and links",
+Int. J. Robotics Research 5(3) (1986) 101–119.
 R. Featherstone, *Rigid Body Dynamics Algorithms*, Springer 2008, §5.3.
 """
 
 from __future__ import annotations
 
-from eombench.methods.algebra import Backend, Vec
-from eombench.methods.base import MHG, FormationMethod, Formed
+from eombench.methods.algebra import Backend, Vec, mat, vec
+from eombench.methods.base import MHG, FormationMethod, Formed, Regressor
 from eombench.methods.kinematics import BodyFrame, coordinates, cut_reactions, forward_kinematics, gravity
 from eombench.methods.steps import (
     Quantity,
@@ -69,6 +86,7 @@ from eombench.methods.steps import (
     unique,
     vector,
 )
+from eombench.robots.inertial import PARAMETERS, TENSOR_ENTRIES, parameter_bodies, standard_parameters
 from eombench.robots.model import Robot
 
 
@@ -207,6 +225,38 @@ def _down_to_parent(b: BodyFrame, v: Vec | None) -> Vec | None:
     return None if v is None else b.R_local @ v
 
 
+def parameter_columns(backend: Backend, w: Vec, wd: Vec, vd: Vec) -> list[tuple[Vec | None, Vec | None]]:
+    """The ten columns ``(f, n)`` of a body's force and moment about its origin, linear in ``π = (m, h, Ī)``
+    (:data:`~eombench.robots.inertial.PARAMETERS`' order) at the motion ``ω``, ``ω̇``, ``v̇`` (its axes): ``m``:
+    ``(v̇, 0)``; ``h_k``: ``(ω̇ × e_k + ω × (ω × e_k), e_k × v̇)``; ``Ī_rc``: ``(0, E ω̇ + ω × E ω)`` with ``E`` the
+    symmetric unit tensor of the entry ``(r, c)``; ``None`` where a part is zero."""
+    columns: list[tuple[Vec | None, Vec | None]] = [(vd, None)]
+    for k in range(3):
+        e = vec(backend, tuple(int(j == k) for j in range(3)))
+        columns.append((wd.cross(e) + w.cross(w.cross(e)), e.cross(vd)))
+    for r, c in TENSOR_ENTRIES:
+        E = mat(backend, tuple(tuple(int((i, j) in ((r, c), (c, r))) for j in range(3)) for i in range(3)))
+        columns.append((None, E @ wd + w.cross(E @ w)))
+    return columns
+
+
+def climbed(bodies: list[BodyFrame], i: int, f: Vec | None, n: Vec | None) -> dict[int, Vec]:
+    """The drives of a spatial force ``(f, n)`` on body ``i`` (its axes, about its origin) carried to the base:
+    ``z·n`` or ``z·f`` of every joint ``γ`` on the path of ``i``, the force moved to each parent on the way
+    (``f ← R f``, ``n ← R n + p × f``); ``None`` where nothing is carried."""
+    out = {}
+    b: BodyFrame | None = bodies[i]
+    while b is not None:
+        carried = n if b.revolute else f
+        out[b.index] = None if carried is None else b.axis_local.dot(carried)
+        if b.parent is None:
+            break
+        f_parent = _down_to_parent(b, f)
+        n = _plus(_down_to_parent(b, n), _cross(b.p_local, f_parent))
+        f, b = f_parent, bodies[b.parent]
+    return out
+
+
 def drives(bodies: list[BodyFrame], f: list, n: list, zero) -> list:
     """``τ_γ = z·n_γ`` (revolute) or ``z·f_γ`` (prismatic); zero where nothing is carried."""
     out = []
@@ -220,7 +270,7 @@ class Method(FormationMethod):
     name = "newton_euler"
     title = "Newton–Euler, recursive (outward kinematics, inward forces)"
     equations = ("10.1", "10.2", "10.9", "10.40")
-    own_routes = ("mhg",)
+    own_routes = ("mhg", "regressor")
     handout_order = 4
 
     def _form(self, robot: Robot, backend: Backend) -> Formed:
@@ -251,7 +301,10 @@ class Method(FormationMethod):
         )
 
     def _form_for(self, robot: Robot, backend: Backend, target: str) -> Formed | None:
-        """``M``, ``h``, ``g`` by the recursion itself (the module docstring): ``n + 2`` passes, no derivative."""
+        """``M``, ``h``, ``g`` (``mhg``) or the regressor ``Y`` (``regressor``) by the recursion itself (the module
+        docstring): no derivative."""
+        if target == "regressor":
+            return self._regressor(robot, backend)
         nq = robot.dof
         x = coordinates(backend, nq, robot.constraint_rows)
         bodies = forward_kinematics(robot, backend, x.q)
@@ -278,6 +331,35 @@ class Method(FormationMethod):
         return Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=residuals,
                       mhg=MHG(M, h, g), intermediates={"M columns (α)": columns, "h": h, "g": g,
                                                        **({"external (i, f_e, n_e)": external} if external else {})})
+
+    def _regressor(self, robot: Robot, backend: Backend) -> Formed:
+        """``Y`` column by column: each body's ten columns at its motion of the outward pass, climbed to the base."""
+        nq = robot.dof
+        x = coordinates(backend, nq, robot.constraint_rows)
+        bodies = forward_kinematics(robot, backend, x.q)
+        zero = Vec((backend.zero,) * 3)
+        omega, omega_dot, v_dot, _, _ = outward(bodies, x.qd, x.qdd, -gravity(robot, backend), zero)
+        carriers = parameter_bodies(robot)
+        Y = [[backend.zero] * (len(PARAMETERS) * len(carriers)) for _ in range(nq)]
+        parameters = []
+        for block, i in enumerate(carriers):
+            b = bodies[i]
+            parameters += standard_parameters(b.mass, tuple(b.com_local), b.inertia_local.rows)   # π_i of m, c, J_C
+            for k, (f, n) in enumerate(parameter_columns(backend, omega[i], omega_dot[i], v_dot[i])):
+                for gamma, drive in climbed(bodies, i, f, n).items():
+                    if drive is not None:
+                        Y[gamma][len(PARAMETERS) * block + k] = drive
+        f, n = [None] * nq, [None] * nq                          # (10.40) the cuts' reactions, as in the mhg route
+        external = self._external_loads(robot, backend, bodies, x, f, n)
+        inward(bodies, f, n)
+        reaction = drives(bodies, f, n, backend.zero)
+        residuals = [sum((Y[gamma][j] * parameters[j] for j in range(len(parameters))
+                          if not backend.is_zero(Y[gamma][j])), reaction[gamma]) - x.tau[gamma] for gamma in range(nq)]
+        return Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=residuals,
+                      regressor=Regressor(Y), intermediates={"omega(i)": omega, "omega_dot(i)": omega_dot,
+                                                             "v_dot(i)": v_dot, "Y": Y,
+                                                             **({"external (i, f_e, n_e)": external} if external
+                                                                else {})})
 
     @staticmethod
     def _external_loads(robot: Robot, backend: Backend, bodies: list[BodyFrame], x, f: list, n: list) -> list:
