@@ -151,8 +151,8 @@ class FormationMethod(abc.ABC):
     equations: tuple[str, ...] = ()
     own_routes: tuple[str, ...] = ()
     """The targets whose terms the method forms by a route of its own rather than the harness's read-off of its
-    equations (``"mhg"``: ``M``, ``h``, ``g`` in :attr:`Formed.mhg`; ``"regressor"``: ``Y`` in :attr:`Formed.regressor`),
-    by :meth:`_form_for` or in :meth:`_form`."""
+    equations (``"mhg"``: ``M``, ``h``, ``g`` in :attr:`Formed.mhg`; ``"regressor"``: ``Y`` in
+    :attr:`Formed.regressor`), by :meth:`_form_for` or in :meth:`_form`."""
     backends: tuple[str, ...] = tuple(BACKENDS)
     """The backends it forms on: every one (a method is written against :mod:`~eombench.methods.algebra`); a peer
     names its tool's own."""

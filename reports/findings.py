@@ -42,10 +42,12 @@ from eombench.reports.render import Figure, anchor, fmt
 
 TARGET_WORDS = {"canonical": "the canonical form a, Γ, Q (--target canonical)",
                 "mhg": "M, h = C q̇ and g (--target mhg)",
-                "tau": "the inverse dynamics τ (--target tau)"}
+                "tau": "the inverse dynamics τ (--target tau)",
+                "regressor": "the regressor Y = ∂τ/∂π of the standard parameters (--target regressor)"}
 """Each target as a finding names it."""
 
-OPS_COLUMN = {"canonical": "ops_after_cse", "mhg": "ops_after_cse", "tau": "ops_equations_after_cse"}
+OPS_COLUMN = {"canonical": "ops_after_cse", "mhg": "ops_after_cse", "tau": "ops_equations_after_cse",
+              "regressor": "ops_after_cse"}
 """The operations after CSE of a row of each target: of its target's terms."""
 
 FUNCTION_WORDS = {"inverse_dynamics": ("τ", "rnea"), "mass_matrix": ("M", "crba"),

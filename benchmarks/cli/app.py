@@ -26,7 +26,7 @@ import click
 import typer
 import typer.core
 
-from eombench.benchmarks.cli import bench, codegen, methods, reports, robots
+from eombench.benchmarks.cli import bench, codegen, identification, methods, reports, robots
 from eombench.errors import InputError
 from eombench.robots import snapping
 
@@ -154,6 +154,7 @@ def _application(
 
 VERBS = (("robots", robots.robots_command), ("references", robots.references_command),
          ("methods", methods.methods_command), ("derive", methods.derive_command), ("verify", methods.verify_command),
+         ("regressor", identification.regressor_command), ("identify", identification.identify_command),
          ("bench", bench.bench_command), ("scale", bench.scale_command),
          ("codegen", codegen.codegen_command), ("evaluate", codegen.evaluate_command),
          ("report", reports.report_command), ("explain", reports.explain_command), ("demo", reports.demo_command))

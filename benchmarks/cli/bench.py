@@ -22,7 +22,14 @@ from eombench.benchmarks.harness.verdict import reference_differences, reference
 from eombench.benchmarks.peers import PEER_ENGINES, PEERS, default_peers
 from eombench.benchmarks.results.analysis import formation_seconds, peer_comparison, scale_summary, summary
 from eombench.benchmarks.results.analysis import normalized as _normalized
-from eombench.benchmarks.results.schema import CELL_COLUMNS, REFUSED, TERMS, TITLES, parse_targets
+from eombench.benchmarks.results.schema import (
+    CELL_COLUMNS,
+    DEFAULT_BENCH_TARGETS,
+    REFUSED,
+    TERMS,
+    TITLES,
+    parse_targets,
+)
 from eombench.benchmarks.results.store import FILENAME as STORE_FILE
 from eombench.benchmarks.results.store import Store, load
 from eombench.benchmarks.runner.bench import Runner, bench_plan, is_peer, scale_plan
@@ -370,7 +377,8 @@ def _reason(error) -> str:
 
 _TARGET_COLUMNS = {"canonical": ("a, Γ, Q s", "ops a,Γ,Q", "ops a,Γ,Q CSE"),
                    "mhg": ("M, h, g s", "ops M,h,g", "ops M,h,g CSE"),
-                   "tau": None}
+                   "tau": None,
+                   "regressor": ("Y s", "ops Y", "ops Y CSE")}
 
 
 def print_bench_summary(table, console, store_path) -> None:
@@ -499,8 +507,11 @@ TargetOption = Annotated[str, typer.Option("--target", metavar="TARGETS",
                                            help="What is formed and timed, one or more of: canonical (a, Γ, Q of "
                                                 "(10.9): eombench's methods only), mhg (M, h = C q̇ and g, checked "
                                                 "against Pinocchio), tau (the inverse dynamics τ(q, q̇, q̈), checked "
-                                                "against Pinocchio), comma-separated, or all. Rows are compared only "
-                                                "within a target.")]
+                                                "against Pinocchio), regressor (Y = ∂τ/∂π of the bodies' standard "
+                                                "parameters, checked τ = Y π and against Pinocchio's "
+                                                "computeJointTorqueRegressor: eombench's methods only), "
+                                                "comma-separated, or all. Rows are compared only within a target. "
+                                                "bench's default: canonical,mhg,tau.")]
 FloorOption = Annotated[bool, typer.Option("--floor/--no-floor",
                                           help="Time each row's floor: its backend building the row's final "
                                                "expressions once, node by node after CSE, in a fresh process "
@@ -509,6 +520,10 @@ FloorOption = Annotated[bool, typer.Option("--floor/--no-floor",
 StrictPeersOption = Annotated[bool, typer.Option("--strict-peers",
                                                  help="A peer's error or disagreement fails the run too (exit 1); "
                                                       "by default only eombench's own methods and checks decide.")]
+
+
+BENCH_TARGETS = ",".join(DEFAULT_BENCH_TARGETS)
+"""``bench``'s default ``--target``."""
 
 
 def _target(text: str) -> list[str]:
@@ -558,7 +573,7 @@ def bench_command(
     repeat: RepeatOption = 3,
     timeout: TimeoutOption = 300,
     check_timeout: CheckTimeoutOption = DEFAULT_CHECK_TIMEOUT,
-    target: TargetOption = "all",
+    target: TargetOption = BENCH_TARGETS,
     memory: MemoryOption = 8000,
     jobs: JobsOption = None,
     out: OutOption = DEFAULT_OUT,
@@ -575,8 +590,8 @@ def bench_command(
 
     Every finished cell is one row of DIR/results.jsonl (written atomically); a rerun runs only the cells missing
     from it. The summary gives medians over the repetitions. Exit 1 if a cell errs or is not equivalent to the
-    reference (newton_euler on sympy; for --target tau, Pinocchio); timeouts and memory kills are results, not
-    failures. --timeout bounds each cell's formation alone; its check and counting have --check-timeout.
+    reference (newton_euler on sympy; for --target mhg, tau and regressor, Pinocchio); timeouts and memory kills are
+    results, not failures. --timeout bounds each cell's formation alone; its check and counting have --check-timeout.
     """
 
     _check_common(repeat, timeout, memory, jobs, tol, check_timeout, dask)

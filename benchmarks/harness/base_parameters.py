@@ -22,12 +22,26 @@ probability zero, Schwartz–Zippel).
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 from fractions import Fraction
 
 import numpy as np
 
+from eombench.benchmarks.engines import get_engine
+from eombench.benchmarks.harness.compare import relative_difference
+from eombench.benchmarks.harness.reduction import Check
+from eombench.benchmarks.harness.regressor import (
+    evaluate_regressor,
+    linearity_check,
+    regressor_expressions,
+    regressor_terms,
+)
 from eombench.graph import dag
+from eombench.methods.backends import get_backend
+from eombench.methods.base import Formed, Regressor
+from eombench.methods.registry import get_method
+from eombench.robots.inertial import InertialParameters, inertial_parameters, with_inertial_symbols
 
 EXTRA_STATES = 3
 """States stacked after the last one that raised the rank, before the rank is taken as found."""
@@ -124,7 +138,8 @@ def _exact_rows(graph: dag.Graph, n: int, p: int, revolute: list[bool], t, qd, q
         name = f"q{i + 1}"
         if revolute[i]:
             pairs = [dag.rational_angle(x) for x in t[:, i]]
-            cos_sin[name] = (np.array([c for c, _ in pairs], dtype=object), np.array([s for _, s in pairs], dtype=object))
+            cos_sin[name] = (np.array([c for c, _ in pairs], dtype=object),
+                             np.array([s for _, s in pairs], dtype=object))
             values[name] = np.array([dag._rational(Fraction(2 * np.arctan(float(x))).limit_denominator(10 ** 6))
                                      for x in t[:, i]], dtype=object)
         else:
@@ -220,4 +235,95 @@ def numeric_rank(stacked: np.ndarray, base: BaseParameters) -> NumericRank:
     return NumericRank(rank, sigma, tolerance, error, int(np.linalg.matrix_rank(Yb)) if base.count else 0)
 
 
-__all__ = ["EXTRA_STATES", "SEED", "BaseParameters", "NumericRank", "base_parameters", "numeric_rank"]
+
+# ---------------------------------------------------------------------------
+# The whole study of one robot's regressor: what `eombench regressor` and `eombench.regressor` show
+# ---------------------------------------------------------------------------
+
+PINOCCHIO_TOL = 1e-9
+"""``Y`` against Pinocchio's ``computeJointTorqueRegressor``, relative (the same model in float64)."""
+
+EXACT_BACKEND = "symengine"
+"""Where the base set is found when the chosen backend holds doubles (CasADi): the same method, exactly."""
+
+
+@dataclass
+class RegressorStudy:
+    """One method's regressor of one robot, its base parameters and their checks."""
+
+    parameters: InertialParameters
+    method: str
+    backend: str
+    formed: Formed
+    """The formation of ``Y`` on the chosen backend (the ``regressor`` target; on the exactly rigid robot when the
+    backend is exact)."""
+    Y: Regressor
+    """The regressor of :attr:`formed`."""
+    base: BaseParameters
+    base_backend: str
+    """The backend the base set was found on (the chosen one, or :data:`EXACT_BACKEND`)."""
+    checks: list
+    numeric: NumericRank | None
+    pinocchio_difference: float | None
+    seconds: float
+    """Formation and read-off of ``Y`` on the chosen backend."""
+
+    @property
+    def ok(self) -> bool:
+        return all(c.ok for c in self.checks)
+
+    @property
+    def base_values(self) -> np.ndarray:
+        """``π_b = K π`` of the file."""
+        return self.base.K_float() @ self.parameters.values
+
+
+def study(robot, method: str = "newton_euler", backend: str = "symengine", *, seed: int = SEED) -> RegressorStudy:
+    """Form ``Y`` of ``robot`` by ``method`` on ``backend``, check ``τ = Y π`` (exactly on an exact backend, on the
+    exactly rigid robot), find the base parameters exactly and check them against Pinocchio's regressors: their
+    numeric rank at the same states, ``Y`` against them, and them against ``Y_b K``."""
+    formation = get_method(method)
+    P = inertial_parameters(robot)
+    exact = get_backend(backend).exact
+    symbolic = with_inertial_symbols(P.robot.exact() if exact else P.robot)
+    start = time.perf_counter()
+    formed = formation.form(symbolic, backend, target="regressor")
+    Y = regressor_terms(formed)
+    seconds = time.perf_counter() - start
+    ordinary = formation.form(symbolic, backend) if "regressor" in formation.own_routes else formed
+    checks = [linearity_check(ordinary, Y, seed=seed)]
+    base_backend = backend if exact else EXACT_BACKEND
+    if exact:
+        graph = formed.backend.graph(regressor_expressions(Y))
+    else:
+        exact_symbolic = with_inertial_symbols(P.robot.exact())
+        routed = formation.form(exact_symbolic, base_backend, target="regressor")
+        graph = routed.backend.graph(regressor_expressions(regressor_terms(routed)))
+    revolute = [j.is_revolute for j in P.robot.joints]
+    base = base_parameters(graph, P.robot.dof, P.names, revolute, seed=seed)
+    numeric, difference = None, None
+    try:
+        q, qd, qdd = base.float_states()
+        with get_engine("pinocchio")(P.robot) as engine:
+            stacked = np.concatenate([engine.regressor(a, b, c, P.bodies) for a, b, c in zip(q, qd, qdd)])
+    except Exception as error:  # noqa: BLE001 - an engine that cannot take the robot is said, not fatal
+        checks.append(Check(method, "Pinocchio's regressor", False, f"{type(error).__name__}: {error}"))
+    else:
+        numeric = numeric_rank(stacked, base)
+        ours = evaluate_regressor(formed.backend.graph(regressor_expressions(Y)), P.robot.dof, q, qd, qdd)
+        difference = relative_difference(ours.reshape(stacked.shape), stacked)
+        checks.append(Check(method, "Y equals Pinocchio's computeJointTorqueRegressor", difference <= PINOCCHIO_TOL,
+                            f"largest relative difference {difference:.2g} at the {base.states} states "
+                            f"(tolerance {PINOCCHIO_TOL:g})"))
+        checks.append(Check(method, "the number of base parameters equals the numeric rank of Pinocchio's regressors",
+                            numeric.rank == base.count,
+                            f"{base.count} exactly; Pinocchio's stacked regressors ({stacked.shape[0]} × "
+                            f"{stacked.shape[1]}) have numeric rank {numeric.rank} (SVD, tolerance "
+                            f"{numeric.tolerance:.2g})"))
+        checks.append(Check(method, "Pinocchio's regressor is Y_b K", numeric.regrouping_error <= PINOCCHIO_TOL,
+                            f"largest difference {numeric.regrouping_error:.2g} of its largest entry"))
+    return RegressorStudy(P, method, backend, formed, Y, base, base_backend, checks, numeric, difference, seconds)
+
+
+__all__ = ["EXACT_BACKEND", "EXTRA_STATES", "PINOCCHIO_TOL", "SEED", "BaseParameters", "NumericRank", "RegressorStudy",
+           "base_parameters", "numeric_rank", "study"]

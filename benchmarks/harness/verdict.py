@@ -18,6 +18,8 @@ def entry_label(name: str, indices) -> str:
     indices = tuple(int(k) for k in indices)
     if name == "gamma":
         return notation.label("Γ", indices[:2], indices[2:])
+    if name == "Y":
+        return notation.label("Y", indices[:1], indices[1:])
     return notation.label(name, indices)
 
 
@@ -79,7 +81,10 @@ def judge(result: dict, reference: dict | None, tol: float) -> dict:
     extra = {}
     values = result.get("values", {})
     if reference is not None and reference.get("status") == "ok":
-        if "tau" in values:
+        if "regressor" in values:
+            extra = {**versus_engines_regressor(values["regressor"], reference),
+                     "fingerprint": regressor_fingerprint(values["regressor"])}
+        elif "tau" in values:
             extra = versus_engines_tau(values["tau"], reference)
         elif "mhg" in values:
             extra = {**versus_engines_mhg(values["mhg"], reference), "fingerprint": fingerprint(values["mhg"])}
@@ -112,6 +117,31 @@ def versus_engines_mhg(values: dict, reference: dict) -> dict:
     return {f"vs_{name}": compare_mhg(values, theirs)[0] for name, theirs in reference.get("engines", {}).items()}
 
 
+def compare_regressor(values, reference) -> tuple[float, str]:
+    """Largest relative difference of ``Y[s, γ, j]`` from the reference's, and where it is largest (``Y_γ,j`` from
+    1: row ``γ``, column ``j`` of ``π``)."""
+    x, y = np.asarray(values, dtype=float), np.asarray(reference, dtype=float)
+    if x.shape != y.shape:
+        return float("inf"), f"Y has shape {x.shape}, the reference {y.shape}"
+    d = relative_difference(x, y)
+    k = np.unravel_index(int(np.argmax(np.abs(x - y))), x.shape) if x.size else (0, 0, 0)
+    return d, (f"{entry_label('Y', k[1:])} at state {k[0]}: {x[k]:.17g}, reference {y[k]:.17g}" if x.size else "")
+
+
+def versus_engines_regressor(Y, reference: dict) -> dict:
+    """``vs_<engine>``: largest relative difference of the regressor from each engine's (Pinocchio's)."""
+    return {f"vs_{name}": compare_regressor(Y, theirs["regressor"])[0]
+            for name, theirs in reference.get("engines", {}).items() if "regressor" in theirs}
+
+
+def regressor_fingerprint(Y) -> list[float]:
+    """A short projection of a regressor, the same for every cell of a robot: ``Y π_w`` at each state for fixed
+    random parameters ``π_w`` (the reports' method × method matrix)."""
+    Y = np.asarray(Y, dtype=float)
+    w = np.random.default_rng(FINGERPRINT_SEED).uniform(0.5, 1.5, Y.shape[-1])
+    return (Y @ w).ravel().tolist()
+
+
 def versus_engines_qdd(qdd, reference: dict) -> dict:
     """``qdd_vs_<engine>``: largest relative difference of the constrained accelerations (10.40) from each
     engine's constrained dynamics (Pinocchio: hard constraints, part of the verdict; MuJoCo: soft, beside)."""
@@ -131,6 +161,9 @@ def _verdict(result: dict, reference: dict | None, tol: float) -> dict:
     if not result.get("reduced", False):
         return {"equivalent": False, "max_rel_error": None,
                 "check": f"does not reduce to form (10.9): {result.get('check', '')}"}
+    if result.get("linear") is False:              # the regressor target: τ − Y π ≢ 0
+        return {"equivalent": False, "max_rel_error": None,
+                "check": f"its regressor is not that of its equations: {result.get('check', '')}"}
     if reference is None or reference.get("status") != "ok":
         why = reference.get("error", "") if reference else ""
         return {"equivalent": None, "max_rel_error": None,
@@ -146,6 +179,9 @@ def _verdict(result: dict, reference: dict | None, tol: float) -> dict:
                                  "robot's constraints)"}
             d, where = compare_tau(values, theirs, "q̈")
             label = "its constrained accelerations (KKT of (10.40)) against Pinocchio's constraint dynamics"
+        elif source == "regressor":
+            d, where = compare_regressor(values, reference["values"]["regressor"])
+            label = f"its regressor against {reference_name('regressor')}"
         elif source == "tau":
             d, where = compare_tau(values, reference["values"]["tau"])
             label = f"its inverse dynamics against {reference.get('reference', 'the reference')}"
@@ -166,6 +202,8 @@ def reference_differences(reference: dict) -> dict:
     """``vs_<engine>`` of a reference itself: its values against each engine's (what ``bench`` prints as each
     reference is formed)."""
     values = reference["values"]
+    if "regressor" in values:
+        return versus_engines_regressor(values["regressor"], reference)
     if "tau" in values:
         return versus_engines_tau(values["tau"], reference)
     if "mhg" in values:
@@ -174,7 +212,8 @@ def reference_differences(reference: dict) -> dict:
 
 
 def reference_name(target: str) -> str:
-    return {"tau": "Pinocchio's inverse dynamics", "mhg": "Pinocchio's M, h, g"}.get(
+    return {"tau": "Pinocchio's inverse dynamics", "mhg": "Pinocchio's M, h, g",
+            "regressor": "Pinocchio's computeJointTorqueRegressor"}.get(
         target, f"{REFERENCE[0]} on {REFERENCE[1]}")
 
 
@@ -189,6 +228,7 @@ def compare_tau(tau, reference, label: str = "τ") -> tuple[float, str]:
     return d, f"{notation.label(label, (g,))} at state {s}: {x[s, g]:.17g}, reference {y[s, g]:.17g}"
 
 
-__all__ = ["DEFAULT_TOL", "REFERENCE", "compare_mhg", "compare_tau", "compare_values", "engine_terms", "fingerprint",
-           "judge", "reference_differences", "reference_name", "versus_engines", "versus_engines_mhg",
-           "versus_engines_qdd", "versus_engines_tau"]
+__all__ = ["DEFAULT_TOL", "REFERENCE", "compare_mhg", "compare_regressor", "compare_tau", "compare_values",
+           "engine_terms", "fingerprint", "judge", "reference_differences", "reference_name", "regressor_fingerprint",
+           "versus_engines", "versus_engines_mhg", "versus_engines_qdd", "versus_engines_regressor",
+           "versus_engines_tau"]

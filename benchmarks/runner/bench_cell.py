@@ -19,6 +19,13 @@ from eombench.benchmarks.harness import reduction
 from eombench.benchmarks.harness.canonical import canonical_form, form_entries, mhg_expressions, mhg_terms
 from eombench.benchmarks.harness.constrained import consistent_states, engine_dynamics, method_dynamics
 from eombench.benchmarks.harness.reduction import Canonical
+from eombench.benchmarks.harness.regressor import (
+    LINEARITY,
+    evaluate_regressor,
+    linearity_check,
+    regressor_expressions,
+    regressor_terms,
+)
 from eombench.benchmarks.harness.states import random_states
 from eombench.benchmarks.peers import NOT_APPLICABLE, PEERS, UNAVAILABLE, NotApplicable, PeerUnavailable, get_peer
 from eombench.benchmarks.results.schema import TERMS
@@ -27,6 +34,7 @@ from eombench.benchmarks.runner.protocol import PHASE_MARKER, out_of_memory
 from eombench.graph import dag
 from eombench.methods.registry import get_method
 from eombench.robots.catalogue import get_robot
+from eombench.robots.inertial import inertial_parameters, with_inertial_symbols
 
 STATES = 3
 """Float states of the check."""
@@ -88,6 +96,11 @@ def form_cell(spec: dict) -> Formation:
         start = time.perf_counter()
         form = mhg_terms(formed)
         out["mhg_s"] = formed.seconds + (time.perf_counter() - start)
+    elif target == "regressor":
+        start = time.perf_counter()
+        form = regressor_terms(formed)                    # its own route's Y, or read off its equations
+        out["regressor_s"] = formed.seconds + (time.perf_counter() - start)
+        out["parameters"] = len(form.Y[0]) if form.Y else 0
     out["peak_rss_mb"] = peak_rss_mb()
     return Formation(spec, robot, formed, form, out)
 
@@ -126,6 +139,9 @@ def check_cell(cell: Formation) -> dict:
             "all": terms, "M": terms[:n * n], "h": terms[n * n:n * n + n], "g": terms[n * n + n:]})
         partial(**_count_fields(counts["all"], "ops_"), **{
             f"ops_{part}_after_cse": counts[part].after_cse for part in ("M", "h", "g")})
+    elif target == "regressor":
+        target_graph = b.graph(regressor_expressions(form))
+        partial(**_count_fields(dag.count_operation_groups(target_graph, {"Y": target_graph.outputs})["Y"], "ops_"))
     out["count_s"] = time.perf_counter() - start
 
     if target == "canonical":
@@ -138,18 +154,41 @@ def check_cell(cell: Formation) -> dict:
         if target == "tau":          # the structure and τ at the states from one evaluation of the residuals
             checks, tau = reduction.float_structure_and_tau(formed, q, graph=residual_graph, rates=(qd, qdd))
             out["values"] = {"tau": tau.tolist()}
+        elif target == "regressor":  # its equations' structure, τ = Y π, and Y at the states
+            checks = reduction.float_structure(formed, q, graph=residual_graph)
+            linear = regressor_linearity(cell)
+            out["linear"] = linear.ok
+            checks.append(linear)
+            out["values"] = {"regressor": evaluate_regressor(target_graph, n, q, qd, qdd).tolist()}
         else:                        # at the canonical target's rates too: one fingerprint for both (bench.fingerprint)
             checks = reduction.float_structure(formed, q, graph=residual_graph)
             out["values"] = {"mhg": evaluate_mhg(target_graph, robot, q, check_rates(robot, STATES))}
-    if robot.constraints:              # (10.40): the KKT accelerations at consistent states
+    if robot.constraints and target != "regressor":       # (10.40): the KKT accelerations at consistent states
         out["values"]["qdd"] = _constrained_qdd(residual_graph, robot)
     failed = [c for c in checks if not c.ok]
-    out["reduced"] = not failed
+    out["reduced"] = not [c for c in failed if c.name != LINEARITY]
     out["check"] = f"{failed[0].name}: {failed[0].detail}" if failed else ""
     out["check_s"] = time.perf_counter() - start
     if cell.spec.get("floor", True):
         out.update(floor(inverse_dynamics.live() if target == "tau" else target_graph, cell.spec["backend"]))
     return out
+
+
+def regressor_linearity(cell: Formation):
+    """The check ``τ − Y π ≡ 0`` of a ``regressor`` cell
+    (:func:`~eombench.benchmarks.harness.regressor.linearity_check`): on an exact backend exactly, on the exactly rigid robot (:meth:`~eombench.robots.model.Robot.exact`) formed again
+    for it; on CasADi in float64 on the cell's own formation.  ``τ`` is the method's equations — its ordinary formation
+    where it has a route of its own to ``Y`` (formed again for the check, not timed)."""
+    formed, formation = cell.formed, formation_of(cell.spec["method"])
+    backend = cell.spec["backend"]
+    own = "regressor" in formation.own_routes
+    if formed.backend.exact:
+        robot = with_inertial_symbols(cell.robot.exact())
+        routed = formation.form(robot, backend, target="regressor")
+        ordinary = formation.form(robot, backend) if own else routed
+        return linearity_check(ordinary, regressor_terms(routed))
+    ordinary = formation.form(formed.robot, backend) if own else formed
+    return linearity_check(ordinary, cell.form)
 
 
 FLOOR_TIMEOUT = 600.0
@@ -247,7 +286,8 @@ def run_reference(spec: dict) -> dict:
     ``canonical`` target: the reference method's ``a``, ``Γ^s``, ``Q`` and each engine's ``M``,
     ``h = C(q, q̇) q̇``, ``g``.  ``tau`` and ``mhg`` targets: no symbolic formation — each engine's
     ``M``, ``h``, ``g`` at the tau states (and its inverse dynamics ``τ = M q̈ + h + g``), the first
-    engine that takes the robot (Pinocchio) as the reference.
+    engine that takes the robot (Pinocchio) as the reference.  ``regressor``: Pinocchio's
+    ``computeJointTorqueRegressor`` at the tau states, its columns those of eombench's standard parameters.
     """
     begin_formation()
     robot = get_robot(spec["robot"]).numeric()
@@ -268,6 +308,13 @@ def run_reference(spec: dict) -> dict:
         if target == "mhg":                 # the rates of the canonical target's check (one fingerprint for both)
             qd = check_rates(robot, STATES)
             out["qd"] = qd.tolist()
+    if target == "regressor":               # Pinocchio alone has a regressor: its computeJointTorqueRegressor
+        bodies = inertial_parameters(robot).bodies
+        with get_engine("pinocchio")(robot) as engine:
+            Y = [engine.regressor(qs, qds, qdds, bodies).tolist() for qs, qds, qdds in zip(q, qd, qdd)]
+        out.update(engines={"pinocchio": {"regressor": Y}}, reference="pinocchio", values={"regressor": Y},
+                   reduced=True, check="")
+        return out
     consistent = consistent_check_states(robot) if robot.constraints else None
     for name in CELL_ENGINES:                     # M, h = C(q, q̇) q̇ and g of each engine at the check states
         try:
@@ -338,5 +385,5 @@ def run_reference_job(spec: dict) -> dict:
 
 
 __all__ = ["FLOOR_TIMEOUT", "STATES", "STATE_SEED", "Formation", "check_cell", "check_rates", "consistent_check_states",
-           "evaluate_form", "floor", "evaluate_mhg", "form_cell", "formation_of", "run_cell", "run_reference",
-           "run_reference_job", "tau_states"]
+           "evaluate_form", "floor", "evaluate_mhg", "form_cell", "formation_of", "regressor_linearity", "run_cell",
+           "run_reference", "run_reference_job", "tau_states"]

@@ -50,8 +50,8 @@ its origin, in its axes, body ``i``'s force and moment are linear in its ten par
 
 .. math::
 
-    f_i = m\,\dot v_i + \dot\omega_i\times h + \omega_i\times(\omega_i\times h), \qquad
-    n_i = \bar I\dot\omega_i + \omega_i\times\bar I\omega_i + h\times\dot v_i ,
+    f_i = m\\,\\dot v_i + \\dot\\omega_i\\times h + \\omega_i\\times(\\omega_i\\times h), \\qquad
+    n_i = \\bar I\\dot\\omega_i + \\omega_i\\times\\bar I\\omega_i + h\\times\\dot v_i ,
 
 so each of its ten columns is the spatial force ``(f, n)`` of a unit parameter at the body's motion of the outward
 pass (``v̇_i`` the acceleration of its origin, gravity in it); the column climbs to the base by the inward pass,
