@@ -135,9 +135,10 @@ class PinocchioEngine(ReferenceEngine):
     def regressor(self, q, qd, qdd, bodies) -> np.ndarray:
         """``Y`` of ``τ = Y π`` by ``pin.computeJointTorqueRegressor`` (robot order of rows): one block of ten columns
         per 0-based body of ``bodies`` (eombench's bodies with mass,
-        :func:`~eombench.robots.inertial.parameter_bodies`), Pinocchio's block of that body's joint (``model.inertias[1:]``: a floating robot's trunk is the free flyer's);
-        each of Pinocchio's other blocks must be a massless joint's.  A floating robot's rows are
-        ``Tᵀ Y_e(q_e, T q̇, T q̈ + Ṫ q̇)``, as :meth:`inverse_dynamics`."""
+        :func:`~eombench.robots.inertial.parameter_bodies`), Pinocchio's block of that body's joint
+        (``model.inertias[1:]``: a floating robot's trunk is the free flyer's); each of Pinocchio's other blocks must
+        be a massless joint's.  A floating robot's rows are ``Tᵀ Y_e(q_e, T q̇, T q̈ + Ṫ q̇)``, as
+        :meth:`inverse_dynamics`."""
         if self.robot.floating:
             q_e, v, T, dT = self.floating_state(q, qd)
             a = T @ self._checked(qdd, "qdd") + dT @ self._checked(qd, "qd")

@@ -176,9 +176,10 @@ def check_cell(cell: Formation) -> dict:
 
 def regressor_linearity(cell: Formation):
     """The check ``τ − Y π ≡ 0`` of a ``regressor`` cell
-    (:func:`~eombench.benchmarks.harness.regressor.linearity_check`): on an exact backend exactly, on the exactly rigid robot (:meth:`~eombench.robots.model.Robot.exact`) formed again
-    for it; on CasADi in float64 on the cell's own formation.  ``τ`` is the method's equations — its ordinary formation
-    where it has a route of its own to ``Y`` (formed again for the check, not timed)."""
+    (:func:`~eombench.benchmarks.harness.regressor.linearity_check`): on an exact backend exactly, on the exactly
+    rigid robot (:meth:`~eombench.robots.model.Robot.exact`) formed again for it; on CasADi in float64 on the cell's
+    own formation.  ``τ`` is the method's equations — its ordinary formation where it has a route of its own to ``Y``
+    (formed again for the check, not timed)."""
     formed, formation = cell.formed, formation_of(cell.spec["method"])
     backend = cell.spec["backend"]
     own = "regressor" in formation.own_routes
