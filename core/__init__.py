@@ -29,7 +29,8 @@ The layers, each importing only those below it (a contract in the test suite, ``
 
 From Python (a notebook), the names of :mod:`eombench.api` stand here: ``eombench.__version__``,
 ``eombench.robot(spec)``, ``eombench.available_methods()``, ``eombench.form(robot, method, backend)``,
-``eombench.explain(robot, method)``, ``eombench.verify(spec, methods)``, ``eombench.load(store)``,
+``eombench.explain(robot, method)``, ``eombench.verify(spec, methods)``, ``eombench.regressor(spec, method)``,
+``eombench.load(store)``,
 ``eombench.report(stores, out)``.  They are resolved on first use (PEP 562's module ``__getattr__``), not imported
 with the package: the API stands on every layer (sympy, the engines, pandas, matplotlib), and
 ``import eombench.api`` takes 2.4 to 3.4 s on this 2-core machine where ``import eombench.errors`` takes 0.05 to
@@ -41,7 +42,8 @@ name resolves, comes from :mod:`eombench.api`, and that importing the package le
 import importlib
 
 LAZY = {name: "eombench.api" for name in ("__version__", "robot", "available_methods", "form", "explain", "verify",
-                                          "load", "report", "Formation", "Explanation", "Verification")}
+                                          "regressor", "load", "report", "Formation", "Explanation", "Verification",
+                                          "RegressorModel")}
 """The names this package gives from Python, each from the module that holds it (loaded on first use)."""
 
 

@@ -36,8 +36,10 @@ import sympy as sp
 
 from eombench import notation
 from eombench.benchmarks.harness import verify as harness_verify
+from eombench.benchmarks.harness.base_parameters import RegressorStudy, study
 from eombench.benchmarks.harness.canonical import CanonicalForm, canonical_form, inverse_dynamics, mhg_terms
 from eombench.benchmarks.harness.constrained import ConsistentState, consistent_states, simulate
+from eombench.benchmarks.harness.regressor import regressor_expressions
 from eombench.benchmarks.results import store as results_store
 from eombench.benchmarks.results.load import results_to_report
 from eombench.benchmarks.results.schema import EVALUATION_FILENAME
@@ -433,6 +435,101 @@ def verify(spec: str | Robot, methods: Iterable[str] | None = None, *, states: i
 
 
 # ---------------------------------------------------------------------------
+# the regressor and its base parameters
+# ---------------------------------------------------------------------------
+
+
+class RegressorModel:
+    """``τ = Y(q, q̇, q̈) π = Y_b(q, q̇, q̈) π_b`` of a robot, as one method formed ``Y`` on one backend: what
+    ``eombench regressor`` shows.
+
+    Attributes (Python's indices, from 0: ``names[0]`` is ``m_1``, the mass of body 1)
+    ---------------------------------------------------------------------------------
+    names
+        The standard parameters, ten per body with mass, ``π_i = (m, mc_x, mc_y, mc_z, I_xx, I_xy, I_yy, I_xz, I_yz,
+        I_zz)`` about the body frame's origin, Pinocchio's order (:mod:`eombench.robots.inertial`).
+    pi
+        Their values in the robot's file (NumPy).
+    base
+        The base parameters' names: each a standard parameter, ``R`` where others regroup into it.
+    K, K_exact
+        ``π_b = K π``: a NumPy array (``b × p``) and the exact sympy Matrix of rationals (of the exactly rigid robot).
+    pi_b
+        ``K π`` of the file.
+    regrouping
+        Each base parameter written out, ``I_2zzR = I_2zz + I_3yy + 0.0415 m_3``.
+    checks
+        A DataFrame of the checks: ``τ = Y π`` exactly, ``Y`` against Pinocchio's ``computeJointTorqueRegressor``, the
+        count against Pinocchio's numeric rank, Pinocchio's regressor against ``Y_b K``.
+
+    Numeric functions (NumPy, one state or a batch ``(S, n)``), compiled once by the backend's own route as
+    :class:`Formation`'s: :meth:`Y` (``n × p``) and :meth:`Yb` (``n × b``).
+    """
+
+    def __init__(self, found: RegressorStudy):
+        self.study = found
+        P, base = found.parameters, found.base
+        self.names, self.pi = P.names, P.values
+        self.base = base.base_names
+        self.K = base.K_float()
+        self.K_exact = sp.Matrix([[sp.Rational(k.numerator, k.denominator) for k in row] for row in base.K])
+        self.pi_b = found.base_values
+        self.regrouping = [base.regrouping(b) for b in range(base.count)]
+        self.method, self.backend = found.method, found.backend
+        self.checks = pd.DataFrame([c.as_dict() for c in found.checks])
+        self.ok = found.ok
+        n, p = P.robot.dof, P.count
+        expressions = regressor_expressions(found.Y)
+        columns = list(base.base)
+        self._Y = _Compiled(found.formed, ("q", "qd", "qdd"), expressions, (n, p))
+        self._Yb = _Compiled(found.formed, ("q", "qd", "qdd"),
+                             [expressions[g * p + j] for g in range(n) for j in columns], (n, len(columns)))
+
+    @property
+    def n(self) -> int:
+        return self.study.parameters.robot.dof
+
+    def _call(self, compiled: _Compiled, q, qd, qdd) -> np.ndarray:
+        arrays = [_as_float(value, self.n, what) for what, value in (("q", q), ("qd", qd), ("qdd", qdd))]
+        if len({a.shape for a in arrays}) > 1:
+            raise ValueError(f"q, qd, qdd must have one shape, got {', '.join(str(a.shape) for a in arrays)}")
+        return compiled(arrays, None)
+
+    def Y(self, q, qd, qdd) -> np.ndarray:
+        """The regressor ``Y(q, q̇, q̈)``, ``τ = Y π`` (n × p)."""
+        return self._call(self._Y, q, qd, qdd)
+
+    def Yb(self, q, qd, qdd) -> np.ndarray:
+        """The base regressor ``Y_b(q, q̇, q̈)``, the columns of the base parameters: ``τ = Y_b π_b`` (n × b)."""
+        return self._call(self._Yb, q, qd, qdd)
+
+    def _repr_html_(self) -> str:
+        rows = "".join(f"<tr><td>{b + 1}</td><td>{html.escape(text)}</td><td>{value:.6g}</td></tr>"
+                       for b, (text, value) in enumerate(zip(self.regrouping, self.pi_b)))
+        return (f"<p>{html.escape(repr(self))}</p><table><tr><th></th><th>base parameter</th><th>K π</th></tr>"
+                f"{rows}</table>{self.checks.to_html(index=False)}")
+
+    def __repr__(self) -> str:
+        robot = self.study.parameters.robot
+        return (f"<RegressorModel of {robot.name} ({robot.dof} coordinates) by {self.method} on {self.backend}: "
+                f"{len(self.names)} standard parameters, {len(self.base)} base parameters; "
+                f"{'all checks hold' if self.ok else 'SOME CHECKS FAIL'}>")
+
+
+def regressor(spec: str | Robot, method: str = "newton_euler", backend: str = "symengine") -> RegressorModel:
+    """``eombench regressor``: ``τ = Y π`` of the bodies' standard parameters by ``method`` on ``backend`` (its own
+    route where it has one, else read off its equations), its base parameters found exactly (``π_b = K π``), and the
+    checks against Pinocchio (:func:`~eombench.benchmarks.harness.base_parameters.study`)."""
+    model = robot(spec)
+    _method(method)
+    backend = _backend(backend)
+    if model.constraints:
+        raise InputError(f"{model.name}: the base parameters are those of an open tree; this robot has constraints "
+                         "(10.40)")
+    return RegressorModel(study(model, method, backend))
+
+
+# ---------------------------------------------------------------------------
 # Stores and reports
 # ---------------------------------------------------------------------------
 
@@ -458,5 +555,5 @@ def report(stores: str | Path | Iterable[str | Path], out: str | Path = "report"
     return write_report(frame, Path(out), list(formats))
 
 
-__all__ = ["Explanation", "Formation", "Verification", "__version__", "available_methods", "explain", "form", "load",
-           "report", "robot", "verify"]
+__all__ = ["Explanation", "Formation", "RegressorModel", "Verification", "__version__", "available_methods", "explain",
+           "form", "load", "regressor", "report", "robot", "verify"]

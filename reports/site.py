@@ -44,7 +44,7 @@ from eombench.benchmarks.results.analysis import (
 )
 from eombench.benchmarks.results.load import current
 from eombench.benchmarks.results.schema import REFUSED, TARGETS, TERMS, TITLES
-from eombench.reports import evaluation, findings, literature, pdf, plots, render, tex
+from eombench.reports import evaluation, findings, identification, literature, pdf, plots, render, tex
 from eombench.reports.render import (
     Details,
     Figure,
@@ -76,6 +76,7 @@ class Report:
     growths: dict = field(default_factory=dict)           # target -> {table, figures}
     tau: dict | None = None                               # {table, literature, note, figures}
     evaluation: dict | None = None                        # {intro, robots, figures, ratios, chains_unfinished}
+    identification: dict | None = None                    # {experiments, problems}: eombench identify
     findings: list = field(default_factory=list)          # of findings.Finding
     failures: list[str] = field(default_factory=list)
     superseded: list[dict] = field(default_factory=list)
@@ -400,6 +401,9 @@ def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
     report.evaluation = evaluation.build(measured)
     if report.evaluation:
         report.runs += _runs(evaluation.cells(measured))
+    report.identification = identification.build(frame.attrs.get("identification", []))
+    if report.identification:
+        report.problems += report.identification["problems"]
     report.findings = findings.compute(frame, measured)
     for r in now.itertuples():
         where = f"{r.robot} · {r.method} · {r.backend} · #{int(r.repetition) + 1} · {r.target}"
@@ -407,6 +411,7 @@ def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
             report.failures.append(f"{where}: error: {r.error}")
         elif r.equivalent is False:
             report.failures.append(f"{where}: not equivalent: {r.check}")
+    report.failures += identification.error_text(report.identification)
     old = frame[~frame["current"]]
     report.superseded = [{"cell": f"{r.robot} · {r.method} · {r.backend} · #{int(r.repetition) + 1} · {r.target}",
                           "status": r.status,
@@ -537,6 +542,8 @@ def _layout(report: Report, now) -> list:
                     caption="Published operation counts of the inverse dynamics of a general n-link arm")]
     if report.evaluation:
         b += evaluation.blocks(report.evaluation)
+    if report.identification:
+        b += identification.blocks(report.identification)
     if report.failures:
         b += [Heading(2, "Failures", "failures"), Items(report.failures, "bad")]
     b += [Heading(2, "Runs", "runs"), Table(report.runs, numeric={"cells"}, caption="The runs and their machines")]
@@ -591,7 +598,8 @@ def write_report(frame, out: str | Path, formats=("html", "md"), stores: list[st
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if stores is None:
-        stores = sorted({*(frame["store"] if "store" in frame else ()), *frame.attrs.get("evaluation", [])})
+        stores = sorted({*(frame["store"] if "store" in frame else ()), *frame.attrs.get("evaluation", []),
+                         *frame.attrs.get("identification", [])})
     report = build(frame, stores, tol)
     _render_png(report)
     written: dict[str, Path] = {}

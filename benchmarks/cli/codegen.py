@@ -39,6 +39,8 @@ from eombench.benchmarks.cli.common import (
 from eombench.benchmarks.codegen import build
 from eombench.benchmarks.codegen.build import compiler
 from eombench.benchmarks.codegen.pinocchio_cpp import FLOATING_NOTE
+from eombench.benchmarks.harness.base_parameters import study
+from eombench.benchmarks.harness.regressor import regressor_terms
 from eombench.benchmarks.harness.states import bytes_held_per_state
 from eombench.benchmarks.results.analysis import best_table, load_frame
 from eombench.benchmarks.results.schema import EVALUATION_FILENAME as FILENAME
@@ -46,7 +48,7 @@ from eombench.benchmarks.results.schema import PINOCCHIO
 from eombench.benchmarks.runner.evaluation import EvalPlan, EvalRunner, open_store
 from eombench.benchmarks.runner.protocol import DEFAULT_EVALUATION_CHECK_TIMEOUT, DEFAULT_MAX_OPS
 from eombench.errors import InputError
-from eombench.methods.backends import BACKENDS
+from eombench.methods.backends import BACKENDS, get_backend
 from eombench.methods.registry import get_method, method_names
 from eombench.robots.catalogue import get_robot, robot_files_header, short_name, short_names
 
@@ -83,13 +85,19 @@ def codegen_command(
     check: Annotated[bool, typer.Option("--check", help="Compile ($CC, $CFLAGS; default cc -O2), load and compare "
                                                         "all four functions with Pinocchio at random states "
                                                         "(relative 1e-12).")] = False,
+    regressor: Annotated[bool, typer.Option("--regressor", help="Also base_regressor(q, qd, qdd, Yb): Y_b of the base "
+                                                                "parameters (n x b, `eombench regressor` lists them), "
+                                                                "checked against Pinocchio's "
+                                                                "computeJointTorqueRegressor.")] = False,
     json_output: JsonOption = False,
 ) -> None:
     """Write the formed (10.9) as code: inverse dynamics, mass matrix, Coriolis matrix, gravity, dof.
 
     C: <prefix>.c and <prefix>.h with void <prefix>_inverse_dynamics(q, qd, qdd, tau), <prefix>_mass_matrix(q, M),
     <prefix>_coriolis(q, qd, C), <prefix>_gravity(q, g) and int <prefix>_dof(void); matrices n x n row-major.
-    Python: <prefix>.py with the same functions on arrays of states (..., n). Exit 1 if --check finds a difference.
+    Python: <prefix>.py with the same functions on arrays of states (..., n). --regressor adds
+    <prefix>_base_regressor(q, qd, qdd, Yb) and int <prefix>_base_parameters(void). Exit 1 if --check finds a
+    difference.
     """
 
     method = _method(method)
@@ -105,15 +113,24 @@ def codegen_command(
     model = load_robot(robot)
     make_folder(folder)                                    # the last check, before the formation
 
-    formed = get_method(method).form(model.numeric(), backend)
-    generated = codegen.generate(formed, lang, prefix)
+    if regressor and model.constraints:
+        raise InputError(f"--regressor: {model.name} has constraints (10.40); the base parameters are those of an "
+                         "open tree")
+    chosen, engine = get_method(method), get_backend(backend)    # one backend instance: the same symbols for both
+    formed = chosen.form(model.numeric(), engine)
+    terms, base = codegen.evaluation_terms(formed), None
+    if regressor:
+        base = study(model, method, backend).base.base                # the base set, exactly
+        routed = chosen.form(model.numeric(), engine, target="regressor")
+        terms = codegen.with_base_regressor(terms, regressor_terms(routed), base)
+    generated = codegen.generate(terms, lang, prefix)
     paths = build.write(generated, folder)
     report = {"robot": model.name, "method": method, "backend": backend, "lang": lang, "prefix": generated.prefix,
               "printer": generated.printer, "files": [str(p) for p in paths], "formation_s": formed.seconds,
               "terms_s": generated.terms.seconds, "generate_s": generated.seconds,
               "function_bytes": generated.function_bytes}
     if check:
-        report["check"] = _check(generated, folder, model.numeric())
+        report["check"] = _check(generated, folder, model.numeric(), base)
     if json_output:
         print_json(report)
     else:
@@ -140,7 +157,7 @@ def codegen_command(
         raise typer.Exit(1)
 
 
-def _check(generated, folder: Path, robot) -> dict:
+def _check(generated, folder: Path, robot, base: tuple[int, ...] | None = None) -> dict:
     if generated.lang == "c":
         flags = build.cflags()
         with tempfile.TemporaryDirectory() as scratch:
@@ -150,10 +167,11 @@ def _check(generated, folder: Path, robot) -> dict:
             except build.CompileError as error:
                 return {"how": " ".join(build.compiler() + flags), "states": 0, "tol": build.CHECK_TOL,
                         "differences": {}, "passed": False, "failures": [str(error)]}
-            result = build.check(robot, build.Library(library, generated.prefix))
+            result = build.check(robot, build.Library(library, generated.prefix), base=base)
         how = f"{' '.join(build.compiler())} {' '.join(flags)}, {seconds:.2f} s to compile"
     else:
-        result = build.check(robot, build.python_evaluator(build.load_python(folder / f"{generated.prefix}.py")))
+        result = build.check(robot, build.python_evaluator(build.load_python(folder / f"{generated.prefix}.py")),
+                             base=base)
         how = "NumPy module"
     floating = {"comparison": build.FLOATING_CHECK} if robot.floating else {}
     return {"how": how, "states": result.states, "tol": result.tol, "differences": result.differences,

@@ -34,11 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from eombench.benchmarks.codegen import Generated
-from eombench.benchmarks.codegen.terms import FUNCTIONS, SIGNATURES
+from eombench.benchmarks.codegen.terms import BASE_REGRESSOR, FUNCTIONS, SIGNATURES
 from eombench.benchmarks.engines import get_engine
 from eombench.benchmarks.harness.compare import relative_difference
 from eombench.benchmarks.harness.states import random_states
 from eombench.errors import InputError
+from eombench.robots.inertial import inertial_parameters
 
 CHECK_TOL = 1e-12
 CHECK_STATES = 20
@@ -137,20 +138,29 @@ class Library:
         self._lib = ctypes.CDLL(str(path))
         self.prefix = prefix
         self.n = getattr(self._lib, f"{prefix}_dof")()
+        counted = getattr(self._lib, f"{prefix}_base_parameters", None)
+        self.base_parameters = counted() if counted is not None else None
+        """``b`` of the base regressor, ``None`` where the library has none."""
         pointer = ctypes.POINTER(ctypes.c_double)
         self._functions = {}
-        for name in FUNCTIONS:
+        for name in self.names:
             function = getattr(self._lib, f"{prefix}_{name}")
             function.argtypes = [pointer] * (len(SIGNATURES[name][0]) + 1)
             function.restype = None
             self._functions[name] = function
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The library's functions: the four of (10.9), and the base regressor where it has one."""
+        return FUNCTIONS + ((BASE_REGRESSOR,) if self.base_parameters is not None else ())
 
     def __call__(self, name: str, *inputs) -> np.ndarray:
         n = self.n
         arrays = [np.ascontiguousarray(x, dtype=float) for x in inputs]
         if any(a.shape != (n,) for a in arrays):
             raise ValueError(f"{self.prefix}_{name}: every input must have {n} entries")
-        out = np.empty((n, n) if name in ("mass_matrix", "coriolis") else n)
+        out = np.empty((n, n) if name in ("mass_matrix", "coriolis") else (n, self.base_parameters)
+                       if name == BASE_REGRESSOR else n)
         pointer = ctypes.POINTER(ctypes.c_double)
         self._functions[name](*[a.ctypes.data_as(pointer) for a in arrays], out.ctypes.data_as(pointer))
         return out
@@ -182,20 +192,27 @@ class CheckResult:
                 for name, d in self.differences.items() if not d <= self.tol]
 
 
-def pinocchio_values(robot, states) -> dict[str, np.ndarray]:
-    """Pinocchio's four functions at ``states`` (``[(q, q̇, q̈)]``), robot order, stacked."""
+def pinocchio_values(robot, states, base: tuple[int, ...] | None = None) -> dict[str, np.ndarray]:
+    """Pinocchio's four functions at ``states`` (``[(q, q̇, q̈)]``), robot order, stacked; with ``base`` (the base
+    set's columns of ``π``) the columns ``base`` of its ``computeJointTorqueRegressor`` too (``base_regressor``)."""
 
     with get_engine("pinocchio")(robot) as engine:
-        return {"inverse_dynamics": np.array([engine.inverse_dynamics(q, qd, qdd) for q, qd, qdd in states]),
-                "mass_matrix": np.array([engine.mass_matrix(q) for q, _, _ in states]),
-                "coriolis": np.array([engine.coriolis_matrix(q, qd) for q, qd, _ in states]),
-                "gravity": np.array([engine.gravity_term(q) for q, _, _ in states])}
+        out = {"inverse_dynamics": np.array([engine.inverse_dynamics(q, qd, qdd) for q, qd, qdd in states]),
+               "mass_matrix": np.array([engine.mass_matrix(q) for q, _, _ in states]),
+               "coriolis": np.array([engine.coriolis_matrix(q, qd) for q, qd, _ in states]),
+               "gravity": np.array([engine.gravity_term(q) for q, _, _ in states])}
+        if base is not None:
+            bodies = inertial_parameters(robot).bodies
+            out[BASE_REGRESSOR] = np.array([engine.regressor(q, qd, qdd, bodies)[:, list(base)]
+                                            for q, qd, qdd in states])
+        return out
 
 
-def generated_values(evaluate, states) -> dict[str, np.ndarray]:
-    """The four functions of ``evaluate(name, q, qd, qdd)`` at ``states``, stacked like :func:`pinocchio_values`."""
+def generated_values(evaluate, states, names=FUNCTIONS) -> dict[str, np.ndarray]:
+    """The functions ``names`` of ``evaluate(name, q, qd, qdd)`` at ``states``, stacked like
+    :func:`pinocchio_values`."""
     out = {}
-    for name in FUNCTIONS:
+    for name in names:
         count = len(SIGNATURES[name][0])
         out[name] = np.array([evaluate(name, *state[:count]) for state in states])
     return out
@@ -206,20 +223,25 @@ def _check_states(robot, states: int = CHECK_STATES, seed: int = CHECK_SEED):
     return random_states(robot, states, seed)
 
 
-def check_reference(robot, *, states: int = CHECK_STATES, seed: int = CHECK_SEED) -> dict[str, np.ndarray]:
-    """Pinocchio's values at the check's states, for several :func:`check` calls of one robot."""
-    return pinocchio_values(robot, _check_states(robot, states, seed))
+def check_reference(robot, *, states: int = CHECK_STATES, seed: int = CHECK_SEED,
+                    base: tuple[int, ...] | None = None) -> dict[str, np.ndarray]:
+    """Pinocchio's values at the check's states, for several :func:`check` calls of one robot (``base``: with its
+    regressor's base columns, :func:`pinocchio_values`)."""
+    return pinocchio_values(robot, _check_states(robot, states, seed), base)
 
 
 def check(robot, evaluate, *, states: int = CHECK_STATES, seed: int = CHECK_SEED, tol: float = CHECK_TOL,
-          reference: dict | None = None) -> CheckResult:
+          reference: dict | None = None, base: tuple[int, ...] | None = None) -> CheckResult:
     """Compare ``evaluate(name, q, …)`` (a :class:`Library` or :func:`python_evaluator`) with Pinocchio;
-    ``reference``: :func:`check_reference` of the same ``states`` and ``seed``, when it is at hand."""
+    ``reference``: :func:`check_reference` of the same ``states``, ``seed`` and ``base``, when it is at hand.  With
+    ``base`` (the base set's columns of ``π``) the base regressor too, against those columns of Pinocchio's
+    ``computeJointTorqueRegressor``."""
 
     chosen = _check_states(robot, states, seed)
-    reference = reference or pinocchio_values(robot, chosen)
-    values = generated_values(evaluate, chosen)
-    return CheckResult({name: relative_difference(values[name], reference[name]) for name in FUNCTIONS}, states, tol)
+    reference = reference or pinocchio_values(robot, chosen, base)
+    names = FUNCTIONS + ((BASE_REGRESSOR,) if base is not None else ())
+    values = generated_values(evaluate, chosen, names)
+    return CheckResult({name: relative_difference(values[name], reference[name]) for name in names}, states, tol)
 
 
 def python_evaluator(module):

@@ -39,7 +39,7 @@ from sympy.printing.c import C99CodePrinter
 from sympy.printing.numpy import NumPyPrinter
 from sympy.simplify.cse_main import tree_cse
 
-from eombench.benchmarks.codegen.terms import FUNCTIONS, Function, Terms
+from eombench.benchmarks.codegen.terms import Function, Terms
 
 
 @dataclass
@@ -56,16 +56,19 @@ def _c_signature(prefix: str, f: Function) -> str:
 
 
 def c_header(prefix: str, terms: Terms, guard: str) -> str:
-    """The declarations of the five functions (the same for every backend)."""
+    """The declarations of the functions (the same for every backend), and ``<prefix>_dof`` (and, with the base
+    regressor, ``<prefix>_base_parameters``)."""
     n = terms.n
     lines = [f"#ifndef {guard}", f"#define {guard}", "", "#ifdef __cplusplus", 'extern "C" {', "#endif", ""]
-    for name in FUNCTIONS:
+    for name in terms.names:
         f = terms.functions[name]
-        size = f"{n}x{n}, row-major" if len(f.shape) == 2 else f"{n}"
+        size = f"{f.shape[0]}x{f.shape[1]}, row-major" if len(f.shape) == 2 else f"{n}"
         lines.append(f"/* {f.output}[{size}] */")
         lines.append(_c_signature(prefix, f) + ";")
-    lines += [f"int {prefix}_dof(void);  /* {n} */", "", "#ifdef __cplusplus", "}", "#endif", "",
-              f"#endif  /* {guard} */", ""]
+    lines.append(f"int {prefix}_dof(void);  /* {n} */")
+    if terms.base_parameters is not None:
+        lines.append(f"int {prefix}_base_parameters(void);  /* {terms.base_parameters}: the columns of Yb */")
+    lines += ["", "#ifdef __cplusplus", "}", "#endif", "", f"#endif  /* {guard} */", ""]
     return "\n".join(lines)
 
 
@@ -133,7 +136,7 @@ class _CSEPrinter(Printer):
 
     def c_functions(self, terms: Terms, prefix: str) -> Source:
         parts, sizes = [], {}
-        for name in FUNCTIONS:
+        for name in terms.names:
             f = terms.functions[name]
             replacements, reduced = self._reduced(terms, f)
             used = self._used(replacements, reduced)
@@ -147,7 +150,7 @@ class _CSEPrinter(Printer):
 
     def python_functions(self, terms: Terms) -> Source:
         parts, sizes = [], {}
-        for name in FUNCTIONS:
+        for name in terms.names:
             f = terms.functions[name]
             replacements, reduced = self._reduced(terms, f)
             body = [f"    {a} = _as_states({a}, {terms.n})" for a in f.inputs]
@@ -220,7 +223,7 @@ class CasadiPrinter(Printer):
     def c_functions(self, terms: Terms, prefix: str) -> Source:
         ca = self._ca
         functions = {name: self._function(terms, terms.functions[name], f"{prefix}_casadi_{name}")
-                     for name in FUNCTIONS}
+                     for name in terms.names}
         generator = ca.CodeGenerator(f"{prefix}_casadi.c", {"with_header": False, "with_export": False,
                                                             "casadi_int": "int", "main": False})
         for fn in functions.values():
@@ -235,7 +238,7 @@ class CasadiPrinter(Printer):
             finally:
                 os.chdir(here)
         wrappers, sizes = [], {}
-        for name in FUNCTIONS:
+        for name in terms.names:
             f, fn = terms.functions[name], functions[name]
             args = ", ".join(f.inputs)
             text = "\n".join([
@@ -254,7 +257,7 @@ class CasadiPrinter(Printer):
 
     def python_functions(self, terms: Terms) -> Source:
         parts, sizes = [], {}
-        for name in FUNCTIONS:
+        for name in terms.names:
             f = terms.functions[name]
             text = _casadi_python(self._ca, self._function(terms, f, name), f, terms.n)
             parts.append(text)

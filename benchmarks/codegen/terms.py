@@ -23,6 +23,11 @@ skew-symmetric.  ``M`` is symmetric (checked by the reduction): its entries belo
 diagonal are the same expressions as those above, so each is evaluated once.
 
 A constrained robot (10.40) gives the functions of its tree: ``λ = 0``.
+
+With the base parameters (:func:`with_base_regressor`, ``codegen --regressor``, ``evaluate --regressor``) a fifth
+function: ``base_regressor(q, qd, qdd, Yb)``, ``Y_b`` of ``τ = Y_b π_b`` (``n × b``, row-major: the columns of ``Y``
+of the base set, :mod:`~eombench.benchmarks.harness.base_parameters`), from the method's regressor on the same
+backend — its own route, or read off its equations (:mod:`~eombench.benchmarks.harness.regressor`).
 """
 
 from __future__ import annotations
@@ -31,16 +36,20 @@ import time
 from dataclasses import dataclass, field
 
 from eombench.benchmarks.harness.canonical import inverse_dynamics, mass_and_gravity
-from eombench.methods.base import Formed
+from eombench.methods.base import Formed, Regressor
 
 FUNCTIONS = ("inverse_dynamics", "mass_matrix", "coriolis", "gravity")
-"""The generated functions, in the order of the header."""
+"""The generated functions of (10.9), in the order of the header."""
+
+BASE_REGRESSOR = "base_regressor"
+"""The fifth function, ``Y_b`` of the base parameters, where it is asked for (:func:`with_base_regressor`)."""
 
 SIGNATURES = {
     "inverse_dynamics": (("q", "qd", "qdd"), "tau"),
     "mass_matrix": (("q",), "M"),
     "coriolis": (("q", "qd"), "C"),
     "gravity": (("q",), "g"),
+    BASE_REGRESSOR: (("q", "qd", "qdd"), "Yb"),
 }
 """Inputs (arrays of ``n`` doubles) and output array of each function."""
 
@@ -73,6 +82,17 @@ class Terms:
         return self.formed.robot.dof
 
     @property
+    def names(self) -> tuple[str, ...]:
+        """The functions, in the order of the header: the four of (10.9), then ``base_regressor`` if there is one."""
+        return tuple(self.functions)
+
+    @property
+    def base_parameters(self) -> int | None:
+        """``b``, the width of ``base_regressor``; ``None`` without it."""
+        f = self.functions.get(BASE_REGRESSOR)
+        return None if f is None else f.shape[1]
+
+    @property
     def backend(self):
         return self.formed.backend
 
@@ -103,3 +123,15 @@ def evaluation_terms(formed: Formed) -> Terms:
     out = {name: Function(name, *SIGNATURES[name], (n, n) if name in ("mass_matrix", "coriolis") else (n,), exprs)
            for name, exprs in functions.items()}
     return Terms(formed, out, {"q": list(x.q), "qd": list(x.qd), "qdd": list(x.qdd)}, time.perf_counter() - start)
+
+
+def with_base_regressor(terms: Terms, regressor: Regressor, base: tuple[int, ...]) -> Terms:
+    """``terms`` and the fifth function ``base_regressor``: the columns ``base`` (the base set's pivots) of
+    ``regressor``, formed on the same backend *instance* as ``terms`` (so that its coordinates are the same symbols:
+    CasADi's are one instance's)."""
+    start = time.perf_counter()
+    n = terms.n
+    expressions = [regressor.Y[g][j] for g in range(n) for j in base]
+    functions = {**terms.functions,
+                 BASE_REGRESSOR: Function(BASE_REGRESSOR, *SIGNATURES[BASE_REGRESSOR], (n, len(base)), expressions)}
+    return Terms(terms.formed, functions, terms.symbols, terms.seconds + time.perf_counter() - start)

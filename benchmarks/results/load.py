@@ -20,7 +20,9 @@ written by a newer schema than this eombench reads, is an error that says so.
 A folder may also hold (or only hold) the store of ``eombench evaluate``,
 ``evaluation.jsonl`` (or it may be given itself): its path is listed in
 ``frame.attrs["evaluation"]`` for the report's evaluation section
-(:mod:`~eombench.reports.evaluation`); a folder with neither store is the error above.
+(:mod:`~eombench.reports.evaluation`); and that of ``eombench identify``, ``identification.jsonl``, listed in
+``frame.attrs["identification"]`` for its section (:mod:`~eombench.reports.identification`); a folder with none of
+the stores is the error above.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from eombench.benchmarks.results.schema import (  # noqa: F401 - TARGETS re-expo
     CELL_COLUMNS,
     EVALUATION_FILENAME,
     EVALUATION_KEY,
+    IDENTIFICATION_FILENAME,
     TARGETS,
     TERMS,
 )
@@ -91,11 +94,12 @@ def read_rows(path: str | os.PathLike) -> tuple[list[dict], list[str]]:
     return rows, problems
 
 
-def _evaluation_store(path: str | os.PathLike) -> Path | None:
-    """The store of ``eombench evaluate`` at ``path`` (the folder's, or the file itself), if there is one."""
+def _side_store(path: str | os.PathLike, filename: str = EVALUATION_FILENAME) -> Path | None:
+    """The store ``filename`` (``eombench evaluate``'s, ``eombench identify``'s) at ``path`` (the folder's, or the
+    file itself), if there is one."""
     path = Path(path)
-    store = path / EVALUATION_FILENAME if path.is_dir() else path
-    return store if store.name == EVALUATION_FILENAME and store.is_file() else None
+    store = path / filename if path.is_dir() else path
+    return store if store.name == filename and store.is_file() else None
 
 
 def load_results(paths: Iterable[str | os.PathLike] | str | os.PathLike):
@@ -103,13 +107,16 @@ def load_results(paths: Iterable[str | os.PathLike] | str | os.PathLike):
 
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
-    rows, problems, evaluations = [], [], []
+    rows, problems, evaluations, identifications = [], [], [], []
     for path in paths:
-        evaluation = _evaluation_store(path)
+        evaluation, identification = _side_store(path), _side_store(path, IDENTIFICATION_FILENAME)
         if evaluation is not None:
             evaluations.append(str(evaluation))
-            if evaluation == Path(path) or not (Path(path) / FILENAME).exists():
-                continue                               # an evaluation alone: no formation rows to read
+        if identification is not None:
+            identifications.append(str(identification))
+        sides = [s for s in (evaluation, identification) if s is not None]
+        if sides and (Path(path) in sides or not (Path(path) / FILENAME).exists()):
+            continue                                   # an evaluation or identification alone: no formation rows
         more, trouble = read_rows(path)
         rows += more
         problems += trouble
@@ -130,6 +137,7 @@ def load_results(paths: Iterable[str | os.PathLike] | str | os.PathLike):
     frame["current"] = newest.values
     frame.attrs["problems"] = problems
     frame.attrs["evaluation"] = evaluations
+    frame.attrs["identification"] = identifications
     return frame
 
 
@@ -141,6 +149,7 @@ def results_to_report(paths: Iterable[str | os.PathLike] | str | os.PathLike):
     paths = [paths] if isinstance(paths, (str, os.PathLike)) else list(paths)
     frame = load_results(paths)
     evaluated = [_has_evaluation_rows(path) for path in frame.attrs.get("evaluation", [])]
+    evaluated += [bool(read_records(path)[0]) for path in frame.attrs.get("identification", [])]
     if frame.empty and not any(evaluated):
         raise InputError(f"{', '.join(map(str, paths))}: no results to report (the evaluation store is empty); run "
                          "'eombench evaluate' (or 'bench', 'scale') into it first")

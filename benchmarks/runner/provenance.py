@@ -45,6 +45,7 @@ SHARED_SOURCES = ("eombench.methods.algebra", "eombench.methods.backends", "eomb
                   "eombench.graph.symengine_reader", "eombench.graph:symengine_graph.cpp",
                   "eombench.graph.casadi_reader", "eombench.graph:casadi_rows.cpp", "eombench.graph.compiled",
                   "eombench.benchmarks.harness.canonical", "eombench.benchmarks.harness.reduction",
+                  "eombench.benchmarks.harness.regressor", "eombench.robots.inertial",
                   "eombench.benchmarks.runner.cell")
 """The sources whose code decides a cell's result, besides the method's own file (asv's habit: results of
 edited code never pass for results of the current code): modules by name, and a package's data file as
