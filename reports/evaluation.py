@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from eombench.benchmarks.codegen import FUNCTIONS
+from eombench.benchmarks.codegen import BASE_REGRESSOR, FUNCTIONS
 from eombench.benchmarks.codegen.build import CHECK_TOL
 from eombench.benchmarks.codegen.pinocchio_cpp import CXXFLAGS
 from eombench.benchmarks.codegen.pinocchio_cpp import FUNCTIONS as PINOCCHIO_FUNCTIONS
@@ -53,7 +53,14 @@ def us_column(function: str) -> str:
     return f"{function} µs (×)"
 
 
-NUMERIC = {*map(us_column, FUNCTIONS), NUMPY_TAU, OPS_TAU, COMPILE, "DoF"}
+NUMERIC = {*map(us_column, (*FUNCTIONS, BASE_REGRESSOR)), NUMPY_TAU, OPS_TAU, COMPILE, "DoF"}
+
+
+def _functions(g) -> tuple[str, ...]:
+    """The functions of a robot's table: the four of (10.9), and ``base_regressor`` where generated rows time it
+    (``evaluate --regressor``; Pinocchio's counterpart is its whole ``computeJointTorqueRegressor``)."""
+    generated = _generated(g)
+    return FUNCTIONS + ((BASE_REGRESSOR,) if (generated.function == BASE_REGRESSOR).any() else ())
 BEST = " ★"
 TABLE_NOTE = ("µs per state over the batch, the faster C build, and (× its ratio to Pinocchio C++ of the same run; "
               f"below 1: the generated code is faster);{BEST}: the fastest generated row of the function; "
@@ -251,7 +258,7 @@ def _pinocchio_rows(g) -> list[dict]:
         if p.empty:
             continue
         row = {"method": "Pinocchio", "backend": label}
-        for f in FUNCTIONS:
+        for f in _functions(g):
             us = p.batch_us.get(f)
             row[us_column(f)] = _timing(us, _number(us) / _number(cpp.batch_us.get(f)) if backend == "python"
                                         else math.nan)
@@ -286,7 +293,7 @@ def robot_table(g) -> list[dict]:
     for (method, backend), c in best.groupby(["method", "backend"], sort=True):
         by = c.set_index("function")
         row = {"method": method, "backend": backend}
-        for f in FUNCTIONS:
+        for f in _functions(g):
             row[us_column(f)] = (_timing(by.batch_us[f], by.ratio[f]) + (BEST if by.batch_us[f] == fastest[f] else "")
                       if f in by.index else "–")
         row.update({NUMPY_TAU: fmt(_number(numpy.get((method, backend)))),

@@ -269,18 +269,19 @@ def print_evaluation(frame, console, path) -> None:
                         "× = ratio to Pinocchio C++ (below 1: faster)")
         t.add_column("method")
         t.add_column("backend")
-        for name in ("inverse_dynamics", "mass_matrix", "coriolis", "gravity"):
+        mine = table[table["robot"] == robot] if not table.empty else table
+        functions = list(codegen.FUNCTIONS) + ([codegen.BASE_REGRESSOR] if not mine.empty and
+                                               (mine["function"] == codegen.BASE_REGRESSOR).any() else [])
+        for name in functions:
             t.add_column(name, justify="right")
         for backend_label in ("c++", "python"):
             rows = pin[(pin["robot"] == robot) & (pin["backend"] == backend_label)]
             if not rows.empty:
-                cells = [_fmt(rows[rows["function"] == f]["batch_us"].min())
-                         for f in ("inverse_dynamics", "mass_matrix", "coriolis", "gravity")]
+                cells = [_fmt(rows[rows["function"] == f]["batch_us"].min()) for f in functions]
                 t.add_row("[bold]Pinocchio[/bold]", backend_label, *cells)
-        mine = table[table["robot"] == robot] if not table.empty else table
         for (method, backend), group in (mine.groupby(["method", "backend"], sort=True) if not mine.empty else []):
             cells = []
-            for f in ("inverse_dynamics", "mass_matrix", "coriolis", "gravity"):
+            for f in functions:
                 r = group[group["function"] == f]
                 if r.empty:
                     cells.append("–")
@@ -329,6 +330,10 @@ def evaluate_command(
     memory: MemoryOption = 8000,
     jobs: Annotated[int, typer.Option("--jobs", "-j", metavar="J", help="Cells at once (timings never overlap; "
                                                                         "1 keeps compiles off the timed core).")] = 1,
+    regressor: Annotated[bool, typer.Option("--regressor", help="Also base_regressor: Y_b of the base parameters, "
+                                                                "checked against Pinocchio's regressor and timed "
+                                                                "beside its computeJointTorqueRegressor (the whole "
+                                                                "Y).")] = False,
     force: ForceOption = False,
     quiet: QuietOption = False,
     json_output: JsonOption = False,
@@ -340,7 +345,8 @@ def evaluate_command(
     a C loop; Pinocchio's rnea, crba, computeCoriolisMatrix and computeGeneralizedGravity on the same states, in C++
     and from Python. A floating robot: the code takes its Euler coordinates, Pinocchio its free flyer's (a
     quaternion, nq = n + 1); values are compared through the velocity map, and each side is timed on its own
-    coordinates at the same states. Rows go to DIR/evaluation.jsonl (a rerun runs only missing cells). Exit 1 if a
+    coordinates at the same states. --regressor adds base_regressor (Y_b of the base parameters) beside Pinocchio's
+    computeJointTorqueRegressor. Rows go to DIR/evaluation.jsonl (a rerun runs only missing cells). Exit 1 if a
     cell errs or its code differs from Pinocchio.
     """
 
@@ -358,7 +364,7 @@ def evaluate_command(
     compiler()                                          # a missing compiler: one line, before any work
     make_folder(folder)                                 # the last check
     plan = EvalPlan(robot_list, method_list, backend_list, timeout, check_timeout, memory, states, budget, force,
-                    max_ops=max_ops)
+                    max_ops=max_ops, regressor=regressor)
     names = short_names(robot_list)
     lines = _Lines(quiet or json_output, names)
     for line in robot_files_header(robot_list, names):

@@ -11,8 +11,9 @@ file and header (libm only) or a NumPy module with the functions of :mod:`.terms
 
 and, asked for the base parameters (:func:`~.terms.with_base_regressor`),
 ``void <prefix>_base_regressor(const double *q, const double *qd, const double *qdd, double *Yb)`` (``n × b``,
-row-major) with ``int <prefix>_base_parameters(void)``; each through the backend's own printer (:mod:`.printers`).  :mod:`.build` compiles, loads and
-checks what was written; :mod:`.timing` times it beside Pinocchio (:mod:`.pinocchio_cpp`).
+row-major) with ``int <prefix>_base_parameters(void)``; each through the backend's own printer (:mod:`.printers`).
+:mod:`.build` compiles, loads and checks what was written; :mod:`.timing` times it beside Pinocchio
+(:mod:`.pinocchio_cpp`).
 
 May import: :mod:`eombench.benchmarks.harness` (the form (10.9) it prints, the check), the layers below it,
 :mod:`eombench.methods`, :mod:`eombench.robots`, :mod:`eombench.graph`; never the runner or the CLI.

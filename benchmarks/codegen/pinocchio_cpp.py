@@ -111,6 +111,11 @@ FUNCTIONS = {"inverse_dynamics": "rnea", "mass_matrix": "crba", "coriolis": "com
              "gravity": "computeGeneralizedGravity"}
 """The four functions (names of :mod:`eombench.benchmarks.codegen.terms`) and the Pinocchio algorithm of each."""
 
+REGRESSOR = {"base_regressor": "computeJointTorqueRegressor"}
+"""The fifth function beside its Pinocchio counterpart: the generated code's ``Y_b`` of the base parameters beside
+Pinocchio's whole regressor ``Y`` (ten columns per joint) — what a user of Pinocchio computes to identify them.  Its
+C++ output at the first states is checked against Python Pinocchio's, in Pinocchio's own coordinates."""
+
 SOURCE = os.path.join(os.path.dirname(os.path.abspath(__file__)), "pinocchio_timing.cpp")
 
 CXXFLAGS = ("-O3", "-march=native", "-DNDEBUG", "-std=c++17", "-Wno-deprecated-declarations")
@@ -480,11 +485,31 @@ def time_cpp(robot, q, qd, qdd, *, budget_s: float = 0.3) -> dict:
         raw[name] = values.reshape(values.shape[0], *shape)
     outputs = _in_robot_coordinates(raw, states)
     check = _check(engine, outputs, *(np.asarray(x, dtype=float) for x in (q, qd, qdd)))
-    return {"functions": {name: report["functions"][algorithm] for name, algorithm in FUNCTIONS.items()},
+    check.update(_check_regressor(engine, report, states))
+    timed = {**FUNCTIONS, **REGRESSOR}
+    return {"functions": {name: report["functions"][algorithm] for name, algorithm in timed.items()},
             "loop_overhead_us": report["loop_overhead_us"], "outputs": outputs, "check": check,
             "nq": report["nq"], "nv": report["nv"], "build_s": build_s,
             "pinocchio_version": report["pinocchio_version"], "eigen_version": report["eigen_version"],
             "simd": report["simd"]}
+
+
+def _check_regressor(engine, report: dict, states: EngineStates) -> dict:
+    """The C++ ``computeJointTorqueRegressor`` at the first states against Python Pinocchio's on the same model and
+    states (Pinocchio's coordinates); raises ``RuntimeError`` above :data:`CHECK_TOLERANCE`."""
+    import pinocchio as pin  # 0.1 s, only when the C++ program is built or timed
+
+    values = np.array(report["outputs"][REGRESSOR["base_regressor"]], dtype=float)
+    data = engine.model.createData()
+    worst = 0.0
+    for k in range(values.shape[0]):
+        ours = pin.computeJointTorqueRegressor(engine.model, data, states.q[k], states.v[k], states.a[k])
+        worst = max(worst, relative_difference(values[k].reshape(ours.shape), ours))
+    if not worst <= CHECK_TOLERANCE:
+        raise RuntimeError(f"the C++ Pinocchio program's computeJointTorqueRegressor differs from Python Pinocchio on "
+                           f"robot '{engine.robot.name}' by {worst:.3g} (relative; tolerance {CHECK_TOLERANCE:g}); "
+                           "its timings are not reported")
+    return {"base_regressor": worst}
 
 
 # -- Python -------------------------------------------------------------------------------------
@@ -550,13 +575,14 @@ def time_python(robot, q, qd, qdd, *, budget_s: float = 0.3) -> dict:
     states = [[np.ascontiguousarray(x[k]) for k in range(x.shape[0])] for x in (mapped.q, mapped.v, mapped.a)]
     algorithms = {"rnea": (_pass_qva, pin.rnea), "crba": (_pass_q, pin.crba),
                   "computeCoriolisMatrix": (_pass_qv, pin.computeCoriolisMatrix),
-                  "computeGeneralizedGravity": (_pass_q, pin.computeGeneralizedGravity)}
+                  "computeGeneralizedGravity": (_pass_q, pin.computeGeneralizedGravity),
+                  "computeJointTorqueRegressor": (_pass_qva, pin.computeJointTorqueRegressor)}
     enabled = gc.isenabled()
     gc.disable()
     try:
         overhead = _measure_python(_pass_qva, _nothing, model, data, states, budget_s)
         functions = {name: _measure_python(*algorithms[algorithm], model, data, states, budget_s)
-                     for name, algorithm in FUNCTIONS.items()}
+                     for name, algorithm in {**FUNCTIONS, **REGRESSOR}.items()}
     finally:
         if enabled:
             gc.enable()

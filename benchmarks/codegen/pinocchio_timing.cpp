@@ -1,4 +1,5 @@
-// Times Pinocchio's rnea, crba, computeCoriolisMatrix and computeGeneralizedGravity on a set of
+// Times Pinocchio's rnea, crba, computeCoriolisMatrix, computeGeneralizedGravity and
+// computeJointTorqueRegressor (the regressor of the inertial parameters) on a set of
 // states, the way benchmarks/codegen/timing.c times the generated code (the methodology is in the
 // docstring of benchmarks/codegen/pinocchio_cpp.py, which builds and runs this program).
 //
@@ -13,6 +14,7 @@
 
 #include <pinocchio/multibody.hpp>
 #include <pinocchio/algorithm/crba.hpp>
+#include <pinocchio/algorithm/regressor.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 #include <pinocchio/serialization.hpp>
 
@@ -206,7 +208,7 @@ int main(int argc, char ** argv)
 
     // Outputs first, each function from a fresh call, so that Python can check this build.
     std::vector<Eigen::VectorXd> taus, gs;
-    std::vector<Eigen::MatrixXd> Ms, Cs;
+    std::vector<Eigen::MatrixXd> Ms, Cs, Ys;
     for (std::size_t k = 0; k < n_outputs; ++k)
     {
       taus.push_back(pinocchio::rnea(model, data, qs[k], vs[k], as[k]));
@@ -215,6 +217,7 @@ int main(int argc, char ** argv)
       Ms.push_back(data.M);
       Cs.push_back(pinocchio::computeCoriolisMatrix(model, data, qs[k], vs[k]));
       gs.push_back(pinocchio::computeGeneralizedGravity(model, data, qs[k]));
+      Ys.push_back(pinocchio::computeJointTorqueRegressor(model, data, qs[k], vs[k], as[k]));
     }
 
     const Timing overhead = measure(
@@ -243,6 +246,12 @@ int main(int argc, char ** argv)
         return data.g[0];
       },
       S, budget_s);
+    const Timing regressor = measure(
+      [&](std::size_t k) {
+        pinocchio::computeJointTorqueRegressor(model, data, qs[k], vs[k], as[k]);
+        return data.jointTorqueRegressor(0, data.jointTorqueRegressor.cols() - 1);
+      },
+      S, budget_s);
 
     std::ostringstream out;
     out << "{\"pinocchio_version\":\"" << PINOCCHIO_VERSION << "\",\"eigen_version\":\""
@@ -261,12 +270,15 @@ int main(int argc, char ** argv)
     write_timing(out, coriolis, S);
     out << ",\"computeGeneralizedGravity\":";
     write_timing(out, gravity, S);
+    out << ",\"computeJointTorqueRegressor\":";
+    write_timing(out, regressor, S);
     out << "},\"outputs\":{";
     const std::pair<const char *, std::function<void(std::size_t)>> fields[] = {
       {"rnea", [&](std::size_t k) { write_matrix(out, taus[k].transpose()); }},
       {"crba", [&](std::size_t k) { write_matrix(out, Ms[k]); }},
       {"computeCoriolisMatrix", [&](std::size_t k) { write_matrix(out, Cs[k]); }},
-      {"computeGeneralizedGravity", [&](std::size_t k) { write_matrix(out, gs[k].transpose()); }}};
+      {"computeGeneralizedGravity", [&](std::size_t k) { write_matrix(out, gs[k].transpose()); }},
+      {"computeJointTorqueRegressor", [&](std::size_t k) { write_matrix(out, Ys[k]); }}};
     bool first = true;
     for (const auto & field : fields)
     {

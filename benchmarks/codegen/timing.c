@@ -6,7 +6,8 @@
  * STATES_FILE: int64 S, int64 n, then q, qd, qdd (S*n doubles each, row-major).  Built with the
  * generated file (a separate translation unit, no link-time optimization) and with noop.c (the
  * empty call that measures this loop itself), all with the same compiler flags; compiled with
- * -DEOM_PREFIX=<prefix>.  For each function (the same scheme as the Pinocchio program,
+ * -DEOM_PREFIX=<prefix>, and -DEOM_BASE_REGRESSOR where the file has <prefix>_base_regressor (its base
+ * parameters' Y_b, n x <prefix>_base_parameters()).  For each function (the same scheme as the Pinocchio program,
  * pinocchio_timing.cpp):
  *   - a warm-up pass over the S states;
  *   - batch: passes over the S states until BUDGET_S is spent (at least 3, at most 1000); per state
@@ -33,10 +34,18 @@ void GEN(mass_matrix)(const double *q, double *M);
 void GEN(coriolis)(const double *q, const double *qd, double *C);
 void GEN(gravity)(const double *q, double *g);
 int GEN(dof)(void);
+#ifdef EOM_BASE_REGRESSOR
+void GEN(base_regressor)(const double *q, const double *qd, const double *qdd, double *Yb);
+int GEN(base_parameters)(void);
+#define BASE_COLUMNS (GEN(base_parameters)())
+#else
+#define BASE_COLUMNS 0
+#endif
 void eombench_noop(const double *q, const double *qd, const double *qdd, double *out);
 
-enum { ID, MASS, CORIOLIS, GRAVITY, NOOP, COUNT };
-static const char *NAMES[COUNT] = {"inverse_dynamics", "mass_matrix", "coriolis", "gravity", "loop_overhead"};
+enum { ID, MASS, CORIOLIS, GRAVITY, BASE, NOOP, COUNT };
+static const char *NAMES[COUNT] = {"inverse_dynamics", "mass_matrix", "coriolis", "gravity", "base_regressor",
+                                   "loop_overhead"};
 
 static double now(void) {
     struct timespec t;
@@ -57,6 +66,9 @@ static double pass(int which, long count, long stride, const double *q, const do
     case MASS: for (k = at = 0; k < count; ++k, at += stride) { GEN(mass_matrix)(q + at, out); sink += out[0]; } break;
     case CORIOLIS: for (k = at = 0; k < count; ++k, at += stride) { GEN(coriolis)(q + at, qd + at, out); sink += out[0]; } break;
     case GRAVITY: for (k = at = 0; k < count; ++k, at += stride) { GEN(gravity)(q + at, out); sink += out[0]; } break;
+#ifdef EOM_BASE_REGRESSOR
+    case BASE: for (k = at = 0; k < count; ++k, at += stride) { GEN(base_regressor)(q + at, qd + at, qdd + at, out); sink += out[0]; } break;
+#endif
     default: for (k = at = 0; k < count; ++k, at += stride) { eombench_noop(q + at, qd + at, qdd + at, out); sink += out[0]; } break;
     }
     return (now() - start) / (double)count;
@@ -76,7 +88,7 @@ int main(int argc, char **argv) {
     long S = (long)header[0], n = (long)header[1];
     if (n != GEN(dof)() || S < 1) { fprintf(stderr, "%s: %ld states of %ld coordinates; the code has %d\n", argv[1], S, n, GEN(dof)()); return 2; }
     double *data = malloc(sizeof(double) * (size_t)(3 * S * n));
-    double *out = malloc(sizeof(double) * (size_t)(n * n + 1));
+    double *out = malloc(sizeof(double) * (size_t)(n * n + n * BASE_COLUMNS + 1));
     if (!data || !out || fread(data, sizeof(double), (size_t)(3 * S * n), file) != (size_t)(3 * S * n)) {
         fprintf(stderr, "%s: short file\n", argv[1]); return 2;
     }
@@ -87,6 +99,7 @@ int main(int argc, char **argv) {
     static double times[MAX_PASSES];
     printf("{\"batch_states\": %ld", S);
     for (int which = 0; which < COUNT; ++which) {
+        if (which == BASE && BASE_COLUMNS == 0) continue;                      /* no base regressor in the file */
         pass(which, S, n, q, qd, qdd, out);                                   /* warm-up */
         int passes = 0;
         double spent = 0.0;

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from eombench.benchmarks.codegen.build import CompileError, compiler, run_compiler
-from eombench.benchmarks.codegen.terms import FUNCTIONS, SIGNATURES
+from eombench.benchmarks.codegen.terms import BASE_REGRESSOR, FUNCTIONS, SIGNATURES
 
 BUILDS: dict[str, list[str]] = {"O2": ["-O2"], "O3-native": ["-O3", "-march=native"]}
 """The C builds that are timed (``$CC`` is honoured; ``$CFLAGS`` is not: the builds are these)."""
@@ -86,15 +86,17 @@ def _text_bytes(path: Path) -> int:
 
 def compile_build(source: Path, prefix: str, name: str, flags: list[str], folder: Path,
                   timeout: float | None = None) -> Build:
-    """Object, shared library and timing driver of ``source`` with ``flags`` (in ``folder``)."""
+    """Object, shared library and timing driver of ``source`` with ``flags`` (in ``folder``); the driver times the
+    base regressor too where the file has one."""
     obj = folder / f"{prefix}-{name}.o"
     compile_s = run_compiler(["-std=c99", *flags, "-fPIC", "-c", "-o", str(obj), str(source)],
                              f"{source.name} ({name})", timeout)
     library, driver = folder / f"lib{prefix}-{name}.so", folder / f"timing-{name}"
     start = time.perf_counter()
     run_compiler([*flags, "-shared", "-o", str(library), str(obj), "-lm"], f"the library of {source.name}", timeout)
-    run_compiler(["-std=c99", *flags, f"-DEOM_PREFIX={prefix}", "-o", str(driver), str(HERE / "timing.c"),
-                  str(HERE / "noop.c"), str(obj), "-lm"], "the timing driver", timeout)
+    regressor = ["-DEOM_BASE_REGRESSOR"] if f"{prefix}_{BASE_REGRESSOR}(" in source.read_text(encoding="utf-8") else []
+    run_compiler(["-std=c99", *flags, f"-DEOM_PREFIX={prefix}", *regressor, "-o", str(driver),
+                  str(HERE / "timing.c"), str(HERE / "noop.c"), str(obj), "-lm"], "the timing driver", timeout)
     return Build(name, flags, library, driver, compile_s, time.perf_counter() - start, _text_bytes(obj))
 
 
@@ -141,7 +143,7 @@ def time_numpy(module, q, qd, qdd, budget_s: float = BUDGET_S) -> dict:
     """The generated NumPy functions: a batch of all states in one call, and one state per call."""
     inputs = {"q": np.ascontiguousarray(q), "qd": np.ascontiguousarray(qd), "qdd": np.ascontiguousarray(qdd)}
     out: dict = {"batch_states": int(q.shape[0])}
-    for name in FUNCTIONS:
+    for name in FUNCTIONS + ((BASE_REGRESSOR,) if hasattr(module, BASE_REGRESSOR) else ()):
         function = getattr(module, name)
         arrays = [inputs[a] for a in SIGNATURES[name][0]]
         batch = _passes(lambda: function(*arrays), q.shape[0], budget_s)

@@ -47,9 +47,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 
-from eombench.benchmarks.codegen import FUNCTIONS
 from eombench.benchmarks.codegen.pinocchio_cpp import FLOATING_NOTE
 from eombench.benchmarks.codegen.pinocchio_cpp import FUNCTIONS as PIN_NAMES
+from eombench.benchmarks.codegen.pinocchio_cpp import REGRESSOR as PIN_REGRESSOR
 from eombench.benchmarks.results.analysis import complete_cells, family_size
 from eombench.benchmarks.results.schema import (
     EVALUATION_FILENAME,
@@ -105,6 +105,8 @@ class EvalPlan:
     max_ops: int = DEFAULT_MAX_OPS
     """``--max-ops``: a cell whose largest function has more operations after CSE is not generated
     (:data:`~eombench.benchmarks.runner.protocol.DEFAULT_MAX_OPS`)."""
+    regressor: bool = False
+    """``--regressor``: the cells generate, check and time ``base_regressor`` too (Y_b of the base parameters)."""
     run_id: str = field(default_factory=lambda: datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ-")
                         + uuid.uuid4().hex[:6])
 
@@ -134,7 +136,7 @@ class EvalRunner:
 
     def _spec(self, **fields) -> dict:
         return {"folder": str(self.store.folder), "states": self.plan.states, "budget_s": self.plan.budget_s,
-                "max_ops": self.plan.max_ops, **fields}
+                "max_ops": self.plan.max_ops, "regressor": self.plan.regressor, **fields}
 
     def _base(self, robot: str, method: str, backend: str, dof) -> dict:
         return {"robot": robot, "method": method, "backend": backend, "dof": dof, "kind": "evaluate",
@@ -165,9 +167,10 @@ class EvalRunner:
             if measured.get("status") != "ok":
                 rows.append({**base, "function": "*", "build": "*", "status": "error", "error": measured.get("error")})
                 continue
-            for name in FUNCTIONS:
+            names = {**PIN_NAMES, **PIN_REGRESSOR}
+            for name in [f for f in names if f in measured["functions"]]:
                 rows.append({**base, "function": name, "build": PINOCCHIO_BACKENDS[backend], "status": "ok",
-                             "pinocchio_function": PIN_NAMES[name], "nq": result.get("nq"), "nv": result.get("nv"),
+                             "pinocchio_function": names[name], "nq": result.get("nq"), "nv": result.get("nv"),
                              **measured["functions"][name],
                              "loop_overhead_us": measured.get("loop_overhead_us"),
                              "compile_s": measured.get("build_s")})

@@ -9,12 +9,15 @@ from pathlib import Path
 
 import numpy as np
 
-from eombench.benchmarks.codegen import FUNCTIONS, build, evaluation_terms, generate, pinocchio_cpp, timing
+from eombench.benchmarks.codegen import build, evaluation_terms, generate, pinocchio_cpp, timing, with_base_regressor
 from eombench.benchmarks.harness import reduction
+from eombench.benchmarks.harness.base_parameters import study
+from eombench.benchmarks.harness.regressor import regressor_terms
 from eombench.benchmarks.harness.states import random_states
 from eombench.benchmarks.runner.child import begin_formation, emit, peak_rss_mb
 from eombench.benchmarks.runner.protocol import DEFAULT_MAX_OPS, PHASE_MARKER
 from eombench.graph import dag
+from eombench.methods.backends import get_backend
 from eombench.methods.registry import get_method
 from eombench.robots.catalogue import get_robot
 
@@ -75,12 +78,20 @@ def step(text: str) -> None:
 
 
 def form_evaluation(spec: dict):
-    """Formation: the method's (10.9) and the four functions (what ``--timeout`` bounds)."""
+    """Formation: the method's (10.9) and the four functions (what ``--timeout`` bounds); with ``regressor`` (and an
+    open tree) the method's regressor on the same backend and its base set, for ``base_regressor``."""
     robot = get_robot(spec["robot"]).numeric()
-    formed = get_method(spec["method"]).form(robot, spec["backend"])
+    method, backend = get_method(spec["method"]), get_backend(spec["backend"])   # one instance: the same symbols
+    formed = method.form(robot, backend)
     terms = evaluation_terms(formed)
-    return robot, formed, terms, {"dof": robot.dof, "floating": robot.floating, "formation_s": formed.seconds,
-                                  "terms_s": terms.seconds}
+    out = {"dof": robot.dof, "floating": robot.floating, "formation_s": formed.seconds, "terms_s": terms.seconds}
+    if spec.get("regressor") and not robot.constraints:
+        step("forming the regressor and its base parameters")
+        base = study(robot, spec["method"], spec["backend"]).base
+        routed = method.form(robot, backend, target="regressor")
+        terms = with_base_regressor(terms, regressor_terms(routed), base.base)
+        out.update(regressor_s=routed.seconds, base_parameters=base.count, base=list(base.base))
+    return robot, formed, terms, out
 
 
 def check_and_time(spec: dict, robot, formed, terms) -> dict:
@@ -94,7 +105,7 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
         return {"status": "failed", "check": f"not form (10.9): {failed[0].name}: {failed[0].detail}"}
     b = formed.backend
     ops = {}
-    for name in FUNCTIONS:
+    for name in terms.names:
         ops[name] = dag.count_operations(b.graph(terms.functions[name].expressions))[1]
     limit = spec.get("max_ops", DEFAULT_MAX_OPS)
     over = {name: count for name, count in ops.items() if count > limit}
@@ -114,10 +125,11 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
     builds = timing.compile_builds(folder / f"{c_code.prefix}.c", c_code.prefix, folder)
     step("checking the code against Pinocchio")
     module = build.load_python(folder / f"{c_code.prefix}.py")
-    reference = build.check_reference(robot)
-    checks = {name: build.check(robot, build.Library(b_.library, c_code.prefix), reference=reference)
+    base = tuple(spec["base"]) if spec.get("base") is not None else None
+    reference = build.check_reference(robot, base=base)
+    checks = {name: build.check(robot, build.Library(b_.library, c_code.prefix), reference=reference, base=base)
               for name, b_ in builds.items()}
-    checks["numpy"] = build.check(robot, build.python_evaluator(module), reference=reference)
+    checks["numpy"] = build.check(robot, build.python_evaluator(module), reference=reference, base=base)
     bad = [f"{name}: {failure}" for name, result in checks.items() for failure in result.failures()]
     common = {"generate_s": generate_s, "printer": f"C: {c_code.printer}; NumPy: {py_code.printer}",
               "code_folder": str(folder)}
@@ -133,7 +145,7 @@ def check_and_time(spec: dict, robot, formed, terms) -> dict:
     rows = []
     for build_name, result in timed.items():
         compiled = builds.get(build_name)
-        for name in FUNCTIONS:
+        for name in terms.names:
             rows.append({
                 "function": name, "build": build_name, **result[name], "batch_states": result["batch_states"],
                 "loop_overhead_us": (result.get("loop_overhead") or {}).get("batch_us"),
@@ -152,7 +164,7 @@ def run_evaluation(spec: dict) -> dict:
     robot, formed, terms, out = form_evaluation(spec)
     out["peak_rss_mb"] = peak_rss_mb()
     emit(PHASE_MARKER, {"phase": "check", "formed": out})
-    return {**out, **check_and_time(spec, robot, formed, terms)}
+    return {**out, **check_and_time({**spec, "base": out.get("base")}, robot, formed, terms)}
 
 
 def run_pinocchio_job(spec: dict) -> dict:

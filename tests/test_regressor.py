@@ -1,0 +1,180 @@
+"""The regressor ``τ = Y(q, q̇, q̈) π`` of the bodies' standard parameters (issue 36): the parameters' convention
+against Pinocchio's, every method's ``Y`` exactly linear (``τ − Y π ≡ 0`` at rational states and parameters) and
+equal to Pinocchio's ``computeJointTorqueRegressor`` on open chains, trees, prismatic joints, massless links (MJCF
+bodies of several joints), cut loops and floating bases; Newton–Euler's own route; a wrong ``Y`` fails, naming the
+entry; the bench cell of the target."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from handmade_robots import branching_tree, spatial_chain
+
+from eombench.benchmarks.engines import get_engine
+from eombench.benchmarks.harness.regressor import (
+    LINEARITY,
+    evaluate_regressor,
+    linearity_check,
+    regressor_expressions,
+    regressor_terms,
+)
+from eombench.benchmarks.harness.states import random_states
+from eombench.benchmarks.harness.verdict import judge
+from eombench.benchmarks.runner.bench_cell import check_cell, form_cell, run_reference
+from eombench.methods.base import Regressor
+from eombench.methods.builtin import newton_euler
+from eombench.methods.registry import get_method, method_names
+from eombench.robots.catalogue import get_robot
+from eombench.robots.inertial import (
+    PARAMETERS,
+    carries_inertial_symbols,
+    inertial_parameters,
+    parameter_bodies,
+    standard_parameters,
+    with_inertial_symbols,
+)
+from eombench.robots.mjcf import load_mjcf
+
+TWO_JOINT_BODY = """<mujoco model="two_joint_body">
+  <worldbody>
+    <body name="upper" pos="0 0 0.1">
+      <joint name="shoulder_yaw" type="hinge" axis="0 0 1"/>
+      <joint name="shoulder_pitch" type="hinge" axis="0 1 0"/>
+      <inertial pos="0.05 0.01 -0.2" mass="1.3" fullinertia="0.03 0.025 0.011 0.001 -0.002 0.0005"/>
+      <body name="lower" pos="0.02 0 -0.4">
+        <joint name="elbow" type="hinge" axis="0.6 0 0.8"/>
+        <joint name="slide" type="slide" axis="1 0 0"/>
+        <inertial pos="0 0.03 -0.15" mass="0.7" diaginertia="0.01 0.012 0.004"/>
+      </body>
+    </body>
+  </worldbody>
+</mujoco>"""
+
+ROBOTS = {
+    "spatial_chain": spatial_chain,                            # general axes, full inertias
+    "branching_tree": branching_tree,                          # a fork
+    "stanford": lambda: get_robot("stanford"),                 # a prismatic joint
+    "mjcf_two_joint_bodies": lambda: load_mjcf(TWO_JOINT_BODY, name="two_joint_bodies"),  # massless links
+    "fourbar": lambda: get_robot("fourbar"),                   # (10.40) a cut loop: the tree's Y
+    "chain:2+floating": lambda: get_robot("chain:2+floating"),  # a free joint: five massless links, the trunk
+}
+
+
+def _pinocchio_difference(formed, Y: Regressor) -> float:
+    robot = inertial_parameters(formed.robot).robot
+    graph = formed.backend.graph(regressor_expressions(Y))
+    states = random_states(robot, 3, seed=5)
+    ours = evaluate_regressor(graph, robot.dof, *(np.array(x) for x in zip(*states)))
+    bodies = inertial_parameters(robot).bodies
+    with get_engine("pinocchio")(robot) as engine:
+        theirs = np.array([engine.regressor(q, qd, qdd, bodies) for q, qd, qdd in states])
+    return float(np.max(np.abs(ours - theirs)) / np.max(np.abs(theirs)))
+
+
+def test_the_standard_parameters_are_pinocchios_to_dynamic_parameters_of_each_body():
+    robot = get_robot("iiwa").numeric()
+    P = inertial_parameters(robot)
+    assert P.names[:10] == ("m_1", "mc_1x", "mc_1y", "mc_1z", "I_1xx", "I_1xy", "I_1yy", "I_1xz", "I_1yz", "I_1zz")
+    assert PARAMETERS[4:] == ("I_xx", "I_xy", "I_yy", "I_xz", "I_yz", "I_zz")
+    with get_engine("pinocchio")(robot) as engine:
+        ids = engine.parameter_blocks(P.bodies)
+        theirs = np.concatenate([engine.model.inertias[j].toDynamicParameters() for j in ids])
+    assert np.allclose(P.values, theirs, rtol=1e-14, atol=1e-15)
+    # a body of mass m at c with J_C about it: I = J_C + m (|c|² 1 − c cᵀ) about the origin, I_xy its (x, y) entry
+    m, c, J = 2.0, (0.1, -0.2, 0.3), ((0.5, 0.01, 0.02), (0.01, 0.4, 0.03), (0.02, 0.03, 0.3))
+    pi = standard_parameters(m, c, J)
+    assert pi[:4] == (2.0, 0.2, -0.4, 0.6)
+    assert pi[5] == pytest.approx(0.01 - m * c[0] * c[1]) and pi[9] == pytest.approx(0.3 + m * (0.01 + 0.04))
+
+
+def test_the_robot_with_inertial_symbols_keeps_its_numbers_as_defaults_and_leaves_massless_links_out():
+    robot = get_robot("chain:2+floating")
+    symbolic = with_inertial_symbols(robot)
+    assert carries_inertial_symbols(symbolic) and not carries_inertial_symbols(robot)
+    assert with_inertial_symbols(symbolic) is symbolic
+    assert parameter_bodies(robot) == (5, 6, 7)              # the trunk (after the free joint's five links), 2 links
+    assert symbolic.numeric() == robot.numeric()
+    mjcf = load_mjcf(TWO_JOINT_BODY, name="two_joint_bodies")
+    assert parameter_bodies(mjcf) == (1, 3)                   # the second joint of each body carries its mass
+    parametric = get_robot("planar_2r")                       # symbolic lengths: the geometry becomes numeric
+    assert {str(s) for s in with_inertial_symbols(parametric).symbols} == \
+        {f"{p}_{k}{a}" for k in (1, 2) for p, a in [("m", "")] + [("c", x) for x in "xyz"]
+         + [("J", xy) for xy in ("xx", "xy", "yy", "xz", "yz", "zz")]}
+
+
+@pytest.mark.parametrize("robot", sorted(ROBOTS))
+@pytest.mark.parametrize("method", ["newton_euler", "kane", "crba"])
+def test_y_is_exactly_linear_and_equals_pinocchios_regressor(method, robot):
+    exact = with_inertial_symbols(ROBOTS[robot]().numeric().exact())
+    formation = get_method(method)
+    routed = formation.form(exact, "symengine", target="regressor")
+    Y = regressor_terms(routed)
+    ordinary = formation.form(exact, "symengine") if "regressor" in formation.own_routes else routed
+    check = linearity_check(ordinary, Y)
+    assert check.ok and check.detail.startswith("exactly"), check.detail
+    assert _pinocchio_difference(routed, Y) < 1e-12
+
+
+@pytest.mark.parametrize("method", sorted(set(method_names()) - {"newton_euler", "kane", "crba"}))
+def test_every_methods_y_read_off_its_equations_is_exact_on_a_spatial_chain(method):
+    exact = with_inertial_symbols(spatial_chain().exact())
+    formed = get_method(method).form(exact, "sympy", target="regressor")
+    Y = regressor_terms(formed)
+    assert linearity_check(formed, Y).ok
+    assert _pinocchio_difference(formed, Y) < 1e-12
+
+
+def test_on_casadi_the_check_is_in_float64_and_y_equals_pinocchios():
+    robot = get_robot("puma560")
+    for method in ("newton_euler", "lagrange"):
+        formed = get_method(method).form(robot.numeric(), "casadi", target="regressor")
+        Y = regressor_terms(formed)
+        ordinary = get_method(method).form(formed.robot, "casadi")
+        check = linearity_check(ordinary, Y)
+        assert check.ok and "float64" in check.detail
+        assert _pinocchio_difference(formed, Y) < 1e-12
+
+
+def test_newton_euler_forms_y_by_its_own_route_and_its_equations_are_y_pi():
+    formed = get_method("newton_euler").form(get_robot("puma560").numeric(), "symengine", target="regressor")
+    assert formed.regressor is not None and "Y" in formed.intermediates
+    assert get_method("newton_euler").own_routes == ("mhg", "regressor")
+    assert get_method("lagrange").form(get_robot("planar_2r"), "symengine", target="regressor").regressor is None
+
+
+class _WrongColumn(newton_euler.Method):
+    """Newton–Euler whose own route forms the column of m_2 (0-based 10) twice too large."""
+
+    name = "newton_euler_wrong_regressor"
+
+    def _form_for(self, robot, backend, target):
+        formed = super()._form_for(robot, backend, target)
+        if target == "regressor":
+            Y = [list(row) for row in formed.regressor.Y]
+            for row in Y:
+                row[10] = row[10] * 2
+            formed.regressor = Regressor(Y)
+        return formed
+
+
+def test_a_wrong_regressor_fails_the_check_with_the_entry_named():
+    exact = with_inertial_symbols(get_robot("double_pendulum").exact())
+    wrong = _WrongColumn()
+    routed = wrong.form(exact, "sympy", target="regressor")
+    check = linearity_check(wrong.form(exact, "sympy"), regressor_terms(routed))
+    assert check.name == LINEARITY and not check.ok and "τ_" in check.detail and "(Y π)_" in check.detail
+
+
+def test_the_bench_cell_of_the_regressor_target_checks_and_equals_pinocchio():
+    spec = {"robot": "scara", "method": "kane", "backend": "symengine", "target": "regressor", "floor": False}
+    cell = form_cell(spec)
+    assert cell.out["regressor_s"] >= cell.out["equations_s"] > 0 and cell.out["parameters"] == 40
+    result = {**cell.out, "status": "ok", **check_cell(cell)}
+    assert result["linear"] and result["reduced"] and result["ops_after_cse"] > 0
+    reference = {**run_reference(spec), "status": "ok"}
+    verdict = judge(result, reference, 1e-8)
+    assert verdict["equivalent"] is True and verdict["vs_pinocchio"] < 1e-12, verdict
+    wrong = {**result, "values": {"regressor": (np.array(result["values"]["regressor"]) * 1.001).tolist()}}
+    verdict = judge(wrong, reference, 1e-8)
+    assert verdict["equivalent"] is False and "Y_" in verdict["check"] and "regressor" in verdict["check"]
+    assert judge({**result, "linear": False, "check": "τ_1 …"}, reference, 1e-8)["equivalent"] is False
