@@ -454,8 +454,9 @@ NUMERIC = {"peer (s)", "fastest (s)", "slowest (s)", "peer / fastest (×)", "pee
            "slowest / fastest (×)",
            "× at N = 6", "+ at N = 6", "× exponent", "+ exponent", "× at n = 6", "+ at n = 6"}
 INTRO = ("Each cell forms the terms of its target — canonical: a, Γ, Q (eombench's methods alone); mhg: M, h = C q̇, "
-         "g; tau: the inverse dynamics τ — and rows are compared only within a target. Every cell ran in a fresh "
-         "process. Indices (repetitions #, coordinates) count from 1.")
+         "g; tau: the inverse dynamics τ; regressor: Y of τ = Y π, π the bodies' standard parameters (eombench's "
+         "methods alone, checked τ = Y π and against Pinocchio's computeJointTorqueRegressor) — and rows are compared "
+         "only within a target. Every cell ran in a fresh process. Indices (repetitions #, coordinates) count from 1.")
 FINDINGS_NOTE = ("Computed from the stores by eombench.reports.findings, each with the tables it rests on; a finding "
                  "the stores cannot support is left out.")
 GLANCE_NOTE = ("grouped by target, robots by degrees of freedom: eombench's fastest (method, backend) row and its "

@@ -36,6 +36,7 @@ from eombench.benchmarks.harness.regressor import (
     linearity_check,
     regressor_expressions,
     regressor_terms,
+    state_inputs,
 )
 from eombench.graph import dag
 from eombench.methods.backends import get_backend
@@ -133,18 +134,7 @@ def _rational_states(revolute: list[bool], count: int, rng: np.random.Generator)
 def _exact_rows(graph: dag.Graph, n: int, p: int, revolute: list[bool], t, qd, qdd) -> np.ndarray:
     """``Y`` of the graph (row-major ``n × p``) at the rational states, stacked: ``(S n) × p`` rationals."""
     S = t.shape[0]
-    values, cos_sin = {}, {}
-    for i in range(n):
-        name = f"q{i + 1}"
-        if revolute[i]:
-            pairs = [dag.rational_angle(x) for x in t[:, i]]
-            cos_sin[name] = (np.array([c for c, _ in pairs], dtype=object),
-                             np.array([s for _, s in pairs], dtype=object))
-            values[name] = np.array([dag._rational(Fraction(2 * np.arctan(float(x))).limit_denominator(10 ** 6))
-                                     for x in t[:, i]], dtype=object)
-        else:
-            values[name] = t[:, i]
-        values[f"dq{i + 1}"], values[f"ddq{i + 1}"] = qd[:, i], qdd[:, i]
+    values, cos_sin = state_inputs(revolute, t, qd, qdd)
     out = graph.evaluate(values, "exact", cos_sin=cos_sin)
     Y = np.array([np.broadcast_to(np.asarray(v, dtype=object), (S,)) for v in out], dtype=object)     # (n p, S)
     return Y.T.reshape(S * n, p)

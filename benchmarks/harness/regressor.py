@@ -82,6 +82,28 @@ def evaluate_regressor(graph: dag.Graph, n: int, q, qd, qdd) -> np.ndarray:
     return flat.reshape(S, n, -1)
 
 
+def state_inputs(revolute, t, qd, qdd, exact: bool = True) -> tuple[dict, dict]:
+    """The graph's inputs at states given as ``t``, ``q̇``, ``q̈`` (``S × n`` each): ``exact`` — rationals, a revolute
+    ``q = 2 atan t`` at the rational point ``cos = (1 − t²)/(1 + t²)``, ``sin = 2t/(1 + t²)`` of the unit circle
+    (and, outside ``sin`` and ``cos``, a rational within 1e-6 of ``2 atan t``), a prismatic ``q = t``; else float64,
+    ``q = 2 atan t`` or ``t``.  ``(values, cos_sin)`` for :meth:`~eombench.graph.dag.Graph.evaluate`."""
+    values, cos_sin = {}, {}
+    kind = object if exact else float
+    for i, turns in enumerate(revolute):
+        name, column = f"q{i + 1}", t[:, i]
+        if turns and exact:
+            pairs = [dag.rational_angle(x) for x in column]
+            cos_sin[name] = (np.array([c for c, _ in pairs], dtype=object),
+                             np.array([s for _, s in pairs], dtype=object))
+            values[name] = np.array([dag._rational(Fraction(2 * np.arctan(float(x))).limit_denominator(10 ** 6))
+                                     for x in column], dtype=object)
+        else:
+            values[name] = np.array([2 * np.arctan(float(x)) for x in column] if turns else column, dtype=kind)
+        values[f"dq{i + 1}"] = np.asarray(qd[:, i], dtype=kind)
+        values[f"ddq{i + 1}"] = np.asarray(qdd[:, i], dtype=kind)
+    return values, cos_sin
+
+
 def _tau_graph(ordinary: Formed) -> dag.Graph:
     """``τ(q, q̇, q̈)`` of a formation's equations on the graph: the residuals at ``τ = 0``, ``λ = 0``."""
     x = ordinary.coordinates
@@ -116,22 +138,11 @@ def linearity_check(ordinary: Formed, Y: Regressor, *, states: int = 2, seed: in
             if not nonzero or value not in (0, 1, -1):
                 return dag._rational(value) if exact else float(value)
 
-    values: dict = {}
-    cos_sin: dict = {}
-    revolute = [j.is_revolute for j in robot.joints]
-    for i in range(n):
-        t = [draw(-2, 2) for _ in range(states)]
-        if revolute[i] and exact:
-            pairs = [dag.rational_angle(x) for x in t]
-            cos_sin[f"q{i + 1}"] = (np.array([c for c, _ in pairs], dtype=object),
-                                    np.array([s for _, s in pairs], dtype=object))
-            values[f"q{i + 1}"] = np.array([dag._rational(Fraction(2 * np.arctan(float(x))).limit_denominator(10 ** 6))
-                                            for x in t], dtype=object)
-        else:
-            values[f"q{i + 1}"] = np.array(t if not revolute[i] or exact else [2 * np.arctan(x) for x in t],
-                                           dtype=object if exact else float)
-        for rate in ("dq", "ddq"):
-            values[f"{rate}{i + 1}"] = np.array([draw(-3, 3) for _ in range(states)], dtype=object if exact else float)
+    def drawn_array(low, high):
+        return np.array([[draw(low, high) for _ in range(n)] for _ in range(states)], dtype=object)
+
+    t, qd, qdd = drawn_array(-2, 2), drawn_array(-3, 3), drawn_array(-3, 3)
+    values, cos_sin = state_inputs([j.is_revolute for j in robot.joints], t, qd, qdd, exact)
     pi = []
     for body in symbols:
         drawn = {s: np.array([draw(-3, 3) for _ in range(states)], dtype=object if exact else float) for s in body.all}
@@ -166,4 +177,4 @@ def linearity_check(ordinary: Formed, Y: Regressor, *, states: int = 2, seed: in
 
 
 __all__ = ["FLOAT_TOLERANCE", "LINEARITY", "evaluate_regressor", "linearity_check", "regressor_expressions",
-           "regressor_terms"]
+           "regressor_terms", "state_inputs"]
