@@ -50,7 +50,8 @@ def test_pinocchio_is_timed_in_cpp_and_python_and_the_ratio_is_to_its_cpp_time(r
     frame = load_frame(out)
     pin = frame[frame["method"] == "pinocchio"]
     assert set(zip(pin["backend"], pin["build"])) == {("c++", "O3-native"), ("python", "python")}
-    assert set(pin["pinocchio_function"]) == {"rnea", "crba", "computeCoriolisMatrix", "computeGeneralizedGravity"}
+    assert set(pin["pinocchio_function"]) == {"rnea", "crba", "computeCoriolisMatrix", "computeGeneralizedGravity",
+                                              "computeJointTorqueRegressor"}    # Y beside a base_regressor
     cpp = pin[pin["backend"] == "c++"].set_index("function")["batch_us"]
     mine = frame[frame["method"] == "newton_euler"]
     for _, row in mine.iterrows():

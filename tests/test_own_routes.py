@@ -83,7 +83,7 @@ def test_the_mhg_cell_forms_by_the_route_and_the_other_targets_by_the_equations(
     assert cell.formed.mhg is None and "tau" in cell.formed.intermediates
     crba = form_cell({**spec, "method": "crba"})
     assert crba.form is crba.formed.mhg and crba.formed.mhg.g == [-e for e in crba.formed.generalized_forces]
-    assert get_method("newton_euler").describe()["own_routes"] == ["mhg"]
+    assert get_method("newton_euler").describe()["own_routes"] == ["mhg", "regressor"]
     assert get_method("lagrange").own_routes == ()
 
 

@@ -53,7 +53,7 @@ def assert_outputs_match(result, robot, q, qd, qdd):
 
 
 def assert_timings_sane(result, S: int):
-    assert set(result["functions"]) == set(FUNCTIONS)
+    assert set(result["functions"]) == set(FUNCTIONS) | set(pinocchio_cpp.REGRESSOR)
     for name, measured in result["functions"].items():
         for key in ("batch_us", "batch_median_us", "single_us"):
             assert math.isfinite(measured[key]) and measured[key] > 0, (name, key, measured[key])

@@ -18,8 +18,10 @@ Khalil 1992), each on eombench's own terms:
 2. **Torques from an engine**: Pinocchio's inverse dynamics (``rnea``) of the file's robot along the trajectory,
    plus Gaussian noise of standard deviation ``level × RMS(τ_j)`` on joint ``j`` (seeded), ``level`` from
    ``--noise`` (0 and 1 % by default).
-3. **Least squares**: ``π̂_b = argmin ‖W_b π_b − τ‖`` (``numpy.linalg.lstsq``), and, from the residual's variance,
-   each estimate's standard deviation ``σ_i = σ √((W_bᵀ W_b)⁻¹_ii)`` (Gautier's relative standard deviation).
+3. **Weighted least squares** (Gautier & Khalil 1992): ordinary least squares ``argmin ‖W_b π_b − τ‖`` first, the
+   standard deviation ``σ_j`` of each joint's residual from it, then the rows of joint ``j`` weighted by ``1/σ_j``
+   (``numpy.linalg.lstsq`` both times) — a joint with small torques is not drowned by the noise of the others —, and
+   each estimate's standard deviation ``√((W_bᵀ Σ⁻¹ W_b)⁻¹_ii)``.
 4. **Against the truth**: ``π_b = K π`` of the file (:mod:`~eombench.benchmarks.harness.base_parameters`): each base
    parameter's error relative to its true value, and the largest error relative to the largest true value.  At zero
    noise the base parameters come back to rounding — which checks ``Y_b`` and ``K`` against Pinocchio's dynamics
@@ -59,6 +61,8 @@ LIMIT_MARGIN = 0.05
 """The share of each joint's range kept free at both ends."""
 NOISE = (0.0, 0.01)
 """The default noise levels, relative to each joint's RMS torque."""
+WLS_ROUNDS = 4
+"""Rounds of the weighted least squares (each joint's ``σ_j`` from the previous round's residual)."""
 ZERO_NOISE_TOL = 1e-9
 """At zero noise every base parameter comes back within this of the largest true value (relative)."""
 
@@ -245,6 +249,24 @@ def design(Yb, robot, b: int, *, harmonics: int = HARMONICS, period: float = PER
     return chosen, before, math.exp(cond(best)), f"SLSQP: {result.message} ({result.nit} iterations)"
 
 
+def weighted_least_squares(W: np.ndarray, measured: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``π̂_b`` and its covariance from the stacked ``W`` (``S n × b``, state by state) and the torques ``measured``
+    (``S × n``): ordinary least squares, each joint's residual standard deviation ``σ_j`` (floored at 1e-15 of the
+    largest torque, so that exact torques do not divide by zero), then least squares with joint ``j``'s rows over
+    ``σ_j``, its ``σ_j`` again from its own residual, :data:`WLS_ROUNDS` times (the first ``σ_j`` of a joint with small
+    torques holds the others' noise that the unweighted fit put there); the covariance ``(W_bᵀ Σ⁻¹ W_b)⁻¹``."""
+    identified, *_ = np.linalg.lstsq(W, measured.ravel(), rcond=None)
+    dof = max(W.shape[0] - W.shape[1], 1)
+    floor = 1e-15 * max(float(np.max(np.abs(measured))), 1e-300)
+    for _ in range(WLS_ROUNDS):
+        residuals = (measured.ravel() - W @ identified).reshape(measured.shape)
+        sigma = np.maximum(np.sqrt(np.sum(residuals ** 2, axis=0) * n / dof), floor)     # per joint
+        weights = np.tile(1.0 / sigma, measured.shape[0])
+        weighted = W * weights[:, None]
+        identified, *_ = np.linalg.lstsq(weighted, measured.ravel() * weights, rcond=None)
+    return identified, np.linalg.inv(weighted.T @ weighted)
+
+
 def identify(robot, method: str = "newton_euler", backend: str = "symengine", *, noise=NOISE,
              samples: int = SAMPLES, harmonics: int = HARMONICS, period: float = PERIOD, seed: int = 0,
              optimize: bool = True, iterations: int = MAX_ITERATIONS) -> Identification:
@@ -274,11 +296,8 @@ def identify(robot, method: str = "newton_euler", backend: str = "symengine", *,
     estimates = []
     for level in noise:
         measured = tau + rng.normal(size=tau.shape) * (level * rms)[None, :]
-        identified, *_ = np.linalg.lstsq(W, measured.ravel(), rcond=None)
+        identified, covariance = weighted_least_squares(W, measured, n)
         residuals = (measured.ravel() - W @ identified).reshape(tau.shape)
-        dof = max(W.shape[0] - W.shape[1], 1)
-        variance = float(residuals.ravel() @ residuals.ravel()) / dof
-        covariance = variance * np.linalg.inv(W.T @ W)
         with np.errstate(divide="ignore", invalid="ignore"):
             relative = np.where(truth != 0, np.abs(identified - truth) / np.abs(truth),
                                 np.where(identified == truth, 0.0, math.inf))
@@ -290,4 +309,5 @@ def identify(robot, method: str = "newton_euler", backend: str = "symengine", *,
 
 
 __all__ = ["DESIGN_SAMPLES", "HARMONICS", "MAX_ITERATIONS", "NOISE", "PERIOD", "RATE_LIMIT", "SAMPLES",
-           "ZERO_NOISE_TOL", "Estimate", "Identification", "Trajectory", "compiled_regressor", "design", "identify"]
+           "ZERO_NOISE_TOL", "Estimate", "Identification", "Trajectory", "compiled_regressor", "design", "identify",
+           "weighted_least_squares"]
