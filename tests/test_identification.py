@@ -64,7 +64,8 @@ def test_eombench_identify_writes_a_row_the_report_shows(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "zero noise recovers the base parameters" in done.stdout and "condition number" in done.stdout
     row = json.loads((tmp_path / "identification.jsonl").read_text().splitlines()[-1])
-    assert row["base_parameters"] == 6 and row["zero_noise"]["ok"] and [e["noise"] for e in row["estimates"]] == [0, 0.01]
+    assert row["base_parameters"] == 6 and row["zero_noise"]["ok"]
+    assert [e["noise"] for e in row["estimates"]] == [0, 0.01]
     frame = load_results([tmp_path])
     written = write_report(frame, tmp_path / "report", ("html", "md"))
     text = written["md"].read_text()

@@ -6,6 +6,10 @@ entry; the bench cell of the target."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from handmade_robots import branching_tree, spatial_chain
@@ -20,10 +24,12 @@ from eombench.benchmarks.harness.regressor import (
 )
 from eombench.benchmarks.harness.states import random_states
 from eombench.benchmarks.harness.verdict import judge
+from eombench.benchmarks.results.load import load_results
 from eombench.benchmarks.runner.bench_cell import check_cell, form_cell, run_reference
 from eombench.methods.base import Regressor
 from eombench.methods.builtin import newton_euler
 from eombench.methods.registry import get_method, method_names
+from eombench.reports.site import write_report
 from eombench.robots.catalogue import get_robot
 from eombench.robots.inertial import (
     PARAMETERS,
@@ -178,3 +184,20 @@ def test_the_bench_cell_of_the_regressor_target_checks_and_equals_pinocchio():
     verdict = judge(wrong, reference, 1e-8)
     assert verdict["equivalent"] is False and "Y_" in verdict["check"] and "regressor" in verdict["check"]
     assert judge({**result, "linear": False, "check": "τ_1 …"}, reference, 1e-8)["equivalent"] is False
+
+
+def test_bench_of_the_regressor_target_writes_rows_the_report_shows(tmp_path):
+    script = str(Path(sys.executable).parent / "eombench")
+    done = subprocess.run([script, "bench", "--robots", "planar_2r", "--methods", "newton_euler,lagrange,sympy_kane",
+                           "--backends", "symengine,sympy", "--target", "regressor", "--repeat", "1", "--no-floor",
+                           "--out", str(tmp_path), "--quiet"], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stdout + done.stderr
+    frame = load_results([tmp_path])
+    ours = frame[~frame.peer]
+    assert set(ours.target) == {"regressor"} and (ours.status == "ok").all() and ours.equivalent.all()
+    assert (ours.regressor_s > 0).all() and (ours.parameters == 20).all() and (ours.vs_pinocchio < 1e-12).all()
+    peer = frame[frame.peer]
+    assert (peer.status == "not applicable").all() and "regressor" in peer.error.iloc[0]
+    text = write_report(frame, tmp_path / "report", ("md",))["md"].read_text()
+    assert "## The regressor Y(q, q̇, q̈) = ∂τ/∂π of the standard parameters" in text
+    assert "Fastest formation of the regressor Y" in text
