@@ -44,7 +44,7 @@ from eombench.benchmarks.results.analysis import (
 )
 from eombench.benchmarks.results.load import current
 from eombench.benchmarks.results.schema import REFUSED, TARGETS, TERMS, TITLES
-from eombench.reports import evaluation, findings, literature, pdf, plots, render, tex
+from eombench.reports import evaluation, findings, identification, literature, pdf, plots, render, tex
 from eombench.reports.render import (
     Details,
     Figure,
@@ -76,6 +76,7 @@ class Report:
     growths: dict = field(default_factory=dict)           # target -> {table, figures}
     tau: dict | None = None                               # {table, literature, note, figures}
     evaluation: dict | None = None                        # {intro, robots, figures, ratios, chains_unfinished}
+    identification: dict | None = None                    # {experiments, problems}: eombench identify
     findings: list = field(default_factory=list)          # of findings.Finding
     failures: list[str] = field(default_factory=list)
     superseded: list[dict] = field(default_factory=list)
@@ -403,6 +404,9 @@ def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
     report.evaluation = evaluation.build(measured)
     if report.evaluation:
         report.runs += _runs(evaluation.cells(measured))
+    report.identification = identification.build(frame.attrs.get("identification", []))
+    if report.identification:
+        report.problems += report.identification["problems"]
     report.findings = findings.compute(frame, measured)
     for r in now.itertuples():
         where = f"{r.robot} · {r.method} · {r.backend} · #{int(r.repetition) + 1} · {r.target}"
@@ -410,6 +414,7 @@ def build(frame, stores: list[str], tol: float = 1e-8) -> Report:
             report.failures.append(f"{where}: error: {r.error}")
         elif r.equivalent is False:
             report.failures.append(f"{where}: not equivalent: {r.check}")
+    report.failures += identification.error_text(report.identification)
     old = frame[~frame["current"]]
     report.superseded = [{"cell": f"{r.robot} · {r.method} · {r.backend} · #{int(r.repetition) + 1} · {r.target}",
                           "status": r.status,
@@ -452,8 +457,9 @@ NUMERIC = {"peer (s)", "fastest (s)", "slowest (s)", "peer / fastest (×)", "pee
            "slowest / fastest (×)",
            "× at N = 6", "+ at N = 6", "× exponent", "+ exponent", "× at n = 6", "+ at n = 6"}
 INTRO = ("Each cell forms the terms of its target — canonical: a, Γ, Q (eombench's methods alone); mhg: M, h = C q̇, "
-         "g; tau: the inverse dynamics τ — and rows are compared only within a target. Every cell ran in a fresh "
-         "process. Indices (repetitions #, coordinates) count from 1.")
+         "g; tau: the inverse dynamics τ; regressor: Y of τ = Y π, π the bodies' standard parameters (eombench's "
+         "methods alone, checked τ = Y π and against Pinocchio's computeJointTorqueRegressor) — and rows are compared "
+         "only within a target. Every cell ran in a fresh process. Indices (repetitions #, coordinates) count from 1.")
 FINDINGS_NOTE = ("Computed from the stores by eombench.reports.findings, each with the tables it rests on; a finding "
                  "the stores cannot support is left out.")
 GLANCE_NOTE = ("grouped by target, robots by degrees of freedom: eombench's fastest (method, backend) row and its "
@@ -540,6 +546,8 @@ def _layout(report: Report, now) -> list:
                     caption="Published operation counts of the inverse dynamics of a general n-link arm")]
     if report.evaluation:
         b += evaluation.blocks(report.evaluation)
+    if report.identification:
+        b += identification.blocks(report.identification)
     if report.failures:
         b += [Heading(2, "Failures", "failures"), Items(report.failures, "bad")]
     b += [Heading(2, "Runs", "runs"), Table(report.runs, numeric={"cells"}, caption="The runs and their machines")]
@@ -594,7 +602,8 @@ def write_report(frame, out: str | Path, formats=("html", "md"), stores: list[st
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     if stores is None:
-        stores = sorted({*(frame["store"] if "store" in frame else ()), *frame.attrs.get("evaluation", [])})
+        stores = sorted({*(frame["store"] if "store" in frame else ()), *frame.attrs.get("evaluation", []),
+                         *frame.attrs.get("identification", [])})
     report = build(frame, stores, tol)
     _render_png(report)
     written: dict[str, Path] = {}

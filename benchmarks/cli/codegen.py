@@ -39,6 +39,8 @@ from eombench.benchmarks.cli.common import (
 from eombench.benchmarks.codegen import build
 from eombench.benchmarks.codegen.build import compiler
 from eombench.benchmarks.codegen.pinocchio_cpp import FLOATING_NOTE
+from eombench.benchmarks.harness.base_parameters import study
+from eombench.benchmarks.harness.regressor import regressor_terms
 from eombench.benchmarks.harness.states import bytes_held_per_state
 from eombench.benchmarks.results.analysis import best_table, load_frame
 from eombench.benchmarks.results.schema import EVALUATION_FILENAME as FILENAME
@@ -46,7 +48,7 @@ from eombench.benchmarks.results.schema import PINOCCHIO
 from eombench.benchmarks.runner.evaluation import EvalPlan, EvalRunner, open_store
 from eombench.benchmarks.runner.protocol import DEFAULT_EVALUATION_CHECK_TIMEOUT, DEFAULT_MAX_OPS
 from eombench.errors import InputError
-from eombench.methods.backends import BACKENDS
+from eombench.methods.backends import BACKENDS, get_backend
 from eombench.methods.registry import get_method, method_names
 from eombench.robots.catalogue import get_robot, robot_files_header, short_name, short_names
 
@@ -83,13 +85,19 @@ def codegen_command(
     check: Annotated[bool, typer.Option("--check", help="Compile ($CC, $CFLAGS; default cc -O2), load and compare "
                                                         "all four functions with Pinocchio at random states "
                                                         "(relative 1e-12).")] = False,
+    regressor: Annotated[bool, typer.Option("--regressor", help="Also base_regressor(q, qd, qdd, Yb): Y_b of the base "
+                                                                "parameters (n x b, `eombench regressor` lists them), "
+                                                                "checked against Pinocchio's "
+                                                                "computeJointTorqueRegressor.")] = False,
     json_output: JsonOption = False,
 ) -> None:
     """Write the formed (10.9) as code: inverse dynamics, mass matrix, Coriolis matrix, gravity, dof.
 
     C: <prefix>.c and <prefix>.h with void <prefix>_inverse_dynamics(q, qd, qdd, tau), <prefix>_mass_matrix(q, M),
     <prefix>_coriolis(q, qd, C), <prefix>_gravity(q, g) and int <prefix>_dof(void); matrices n x n row-major.
-    Python: <prefix>.py with the same functions on arrays of states (..., n). Exit 1 if --check finds a difference.
+    Python: <prefix>.py with the same functions on arrays of states (..., n). --regressor adds
+    <prefix>_base_regressor(q, qd, qdd, Yb) and int <prefix>_base_parameters(void). Exit 1 if --check finds a
+    difference.
     """
 
     method = _method(method)
@@ -105,15 +113,24 @@ def codegen_command(
     model = load_robot(robot)
     make_folder(folder)                                    # the last check, before the formation
 
-    formed = get_method(method).form(model.numeric(), backend)
-    generated = codegen.generate(formed, lang, prefix)
+    if regressor and model.constraints:
+        raise InputError(f"--regressor: {model.name} has constraints (10.40); the base parameters are those of an "
+                         "open tree")
+    chosen, engine = get_method(method), get_backend(backend)    # one backend instance: the same symbols for both
+    formed = chosen.form(model.numeric(), engine)
+    terms, base = codegen.evaluation_terms(formed), None
+    if regressor:
+        base = study(model, method, backend).base.base                # the base set, exactly
+        routed = chosen.form(model.numeric(), engine, target="regressor")
+        terms = codegen.with_base_regressor(terms, regressor_terms(routed), base)
+    generated = codegen.generate(terms, lang, prefix)
     paths = build.write(generated, folder)
     report = {"robot": model.name, "method": method, "backend": backend, "lang": lang, "prefix": generated.prefix,
               "printer": generated.printer, "files": [str(p) for p in paths], "formation_s": formed.seconds,
               "terms_s": generated.terms.seconds, "generate_s": generated.seconds,
               "function_bytes": generated.function_bytes}
     if check:
-        report["check"] = _check(generated, folder, model.numeric())
+        report["check"] = _check(generated, folder, model.numeric(), base)
     if json_output:
         print_json(report)
     else:
@@ -140,7 +157,7 @@ def codegen_command(
         raise typer.Exit(1)
 
 
-def _check(generated, folder: Path, robot) -> dict:
+def _check(generated, folder: Path, robot, base: tuple[int, ...] | None = None) -> dict:
     if generated.lang == "c":
         flags = build.cflags()
         with tempfile.TemporaryDirectory() as scratch:
@@ -150,10 +167,11 @@ def _check(generated, folder: Path, robot) -> dict:
             except build.CompileError as error:
                 return {"how": " ".join(build.compiler() + flags), "states": 0, "tol": build.CHECK_TOL,
                         "differences": {}, "passed": False, "failures": [str(error)]}
-            result = build.check(robot, build.Library(library, generated.prefix))
+            result = build.check(robot, build.Library(library, generated.prefix), base=base)
         how = f"{' '.join(build.compiler())} {' '.join(flags)}, {seconds:.2f} s to compile"
     else:
-        result = build.check(robot, build.python_evaluator(build.load_python(folder / f"{generated.prefix}.py")))
+        result = build.check(robot, build.python_evaluator(build.load_python(folder / f"{generated.prefix}.py")),
+                             base=base)
         how = "NumPy module"
     floating = {"comparison": build.FLOATING_CHECK} if robot.floating else {}
     return {"how": how, "states": result.states, "tol": result.tol, "differences": result.differences,
@@ -251,18 +269,19 @@ def print_evaluation(frame, console, path) -> None:
                         "× = ratio to Pinocchio C++ (below 1: faster)")
         t.add_column("method")
         t.add_column("backend")
-        for name in ("inverse_dynamics", "mass_matrix", "coriolis", "gravity"):
+        mine = table[table["robot"] == robot] if not table.empty else table
+        functions = list(codegen.FUNCTIONS) + ([codegen.BASE_REGRESSOR] if not mine.empty and
+                                               (mine["function"] == codegen.BASE_REGRESSOR).any() else [])
+        for name in functions:
             t.add_column(name, justify="right")
         for backend_label in ("c++", "python"):
             rows = pin[(pin["robot"] == robot) & (pin["backend"] == backend_label)]
             if not rows.empty:
-                cells = [_fmt(rows[rows["function"] == f]["batch_us"].min())
-                         for f in ("inverse_dynamics", "mass_matrix", "coriolis", "gravity")]
+                cells = [_fmt(rows[rows["function"] == f]["batch_us"].min()) for f in functions]
                 t.add_row("[bold]Pinocchio[/bold]", backend_label, *cells)
-        mine = table[table["robot"] == robot] if not table.empty else table
         for (method, backend), group in (mine.groupby(["method", "backend"], sort=True) if not mine.empty else []):
             cells = []
-            for f in ("inverse_dynamics", "mass_matrix", "coriolis", "gravity"):
+            for f in functions:
                 r = group[group["function"] == f]
                 if r.empty:
                     cells.append("–")
@@ -311,6 +330,10 @@ def evaluate_command(
     memory: MemoryOption = 8000,
     jobs: Annotated[int, typer.Option("--jobs", "-j", metavar="J", help="Cells at once (timings never overlap; "
                                                                         "1 keeps compiles off the timed core).")] = 1,
+    regressor: Annotated[bool, typer.Option("--regressor", help="Also base_regressor: Y_b of the base parameters, "
+                                                                "checked against Pinocchio's regressor and timed "
+                                                                "beside its computeJointTorqueRegressor (the whole "
+                                                                "Y).")] = False,
     force: ForceOption = False,
     quiet: QuietOption = False,
     json_output: JsonOption = False,
@@ -322,7 +345,8 @@ def evaluate_command(
     a C loop; Pinocchio's rnea, crba, computeCoriolisMatrix and computeGeneralizedGravity on the same states, in C++
     and from Python. A floating robot: the code takes its Euler coordinates, Pinocchio its free flyer's (a
     quaternion, nq = n + 1); values are compared through the velocity map, and each side is timed on its own
-    coordinates at the same states. Rows go to DIR/evaluation.jsonl (a rerun runs only missing cells). Exit 1 if a
+    coordinates at the same states. --regressor adds base_regressor (Y_b of the base parameters) beside Pinocchio's
+    computeJointTorqueRegressor. Rows go to DIR/evaluation.jsonl (a rerun runs only missing cells). Exit 1 if a
     cell errs or its code differs from Pinocchio.
     """
 
@@ -340,7 +364,7 @@ def evaluate_command(
     compiler()                                          # a missing compiler: one line, before any work
     make_folder(folder)                                 # the last check
     plan = EvalPlan(robot_list, method_list, backend_list, timeout, check_timeout, memory, states, budget, force,
-                    max_ops=max_ops)
+                    max_ops=max_ops, regressor=regressor)
     names = short_names(robot_list)
     lines = _Lines(quiet or json_output, names)
     for line in robot_files_header(robot_list, names):
