@@ -29,10 +29,14 @@ link without ``<inertial>`` that carries a joint — is a frame between joints, 
 (:func:`~eombench.robots.model.validate` allows nothing else of a moving link without mass), and has no
 parameters: its zeros are the model's, not unknowns.  The base of a fixed robot does not move.
 
-Extension point (armature and friction, issue 36 part A): the joints' own parameters — the armature ``I_a`` on
-``a_jj``, viscous ``f_v`` and dry ``f_c`` friction in ``Q_j`` — are linear in (10.9) too and would be
-:class:`ParameterBlock` s of kind ``"joint"`` after the bodies' blocks, their columns ``q̈_j``, ``q̇_j``,
-``sign(q̇_j)`` on row ``j``; the model's joints do not carry them yet.
+The joints' own parameters (:class:`~eombench.robots.model.Joint`: armature, damping, friction) are linear in
+(10.9) too — the armature ``I_a`` on ``a_γγ``, viscous ``f_v`` and dry ``f_c`` friction in ``Q_γ`` — and have their
+columns after the bodies', as SymPyBotics and OpenSYMORO have them: ``Ia_γ`` with column ``q̈^γ``, ``fv_γ`` with
+``q̇^γ``, ``fc_γ`` with ``sgn q̇^γ``, all on row ``γ`` (:data:`JOINT_PARAMETERS`), one block per joint that carries
+any of them in the file, with a column for each kind it carries.  A robot whose joints carry none has the bodies'
+columns alone (the rigid robots of the catalogue: ``Y`` is Pinocchio's ``computeJointTorqueRegressor``).  To
+identify a joint's friction the file leaves out, give the joint a value (any nonzero one): the column is there,
+its value the file's.
 """
 
 from __future__ import annotations
@@ -53,6 +57,10 @@ TENSOR_ENTRIES = ((0, 0), (0, 1), (1, 1), (0, 2), (1, 2), (2, 2))
 """The entries ``(row, column)`` of a symmetric tensor in the order of :data:`PARAMETERS`' last six."""
 
 AXES = "xyz"
+
+JOINT_PARAMETERS = (("Ia", "armature"), ("fv", "damping"), ("fc", "friction"))
+"""A joint's parameters in the regressor, in this order: the name's head and the :class:`~eombench.robots.model.Joint`
+field — armature ``I_a`` (column ``q̈^γ``), viscous friction ``f_v`` (``q̇^γ``), dry friction ``f_c`` (``sgn q̇^γ``)."""
 
 
 def parameter_name(kind: int, body: int) -> str:
@@ -127,12 +135,36 @@ def parameter_bodies(robot: Robot) -> tuple[int, ...]:
 
 @dataclass(frozen=True)
 class ParameterBlock:
-    """The parameters of one body (``kind`` ``"body"``, ten in :data:`PARAMETERS`' order): its 0-based index and their
-    names (:func:`parameter_name`)."""
+    """The parameters of one body (``kind`` ``"body"``, ten in :data:`PARAMETERS`' order) or of one joint (``kind``
+    ``"joint"``: those of :data:`JOINT_PARAMETERS` it carries, ``fields`` their Joint fields): its 0-based index and
+    their names (:func:`parameter_name`, :func:`joint_parameter_name`)."""
 
     kind: str
     index: int
     names: tuple[str, ...]
+    fields: tuple[str, ...] = ()
+
+
+def joint_parameter_name(head: str, joint: int) -> str:
+    """``Ia_1``, ``fv_2``, ``fc_3``: parameter ``head`` (:data:`JOINT_PARAMETERS`) of the 0-based ``joint``, from 1."""
+    return f"{head}_{index(joint)}"
+
+
+def joint_symbol(head: str, joint: int) -> sp.Symbol:
+    """The symbol of a joint's parameter on the robot of :func:`with_inertial_symbols` (its name's)."""
+    return sp.Symbol(joint_parameter_name(head, joint), real=True)
+
+
+def joint_blocks(robot: Robot) -> tuple[ParameterBlock, ...]:
+    """One block per joint that carries armature, damping or friction (nonzero: a number, or a symbol of a
+    parametric robot), with the kinds it carries in :data:`JOINT_PARAMETERS`' order."""
+    out = []
+    for k, joint in enumerate(robot.joints):
+        kinds = [(head, name) for head, name in JOINT_PARAMETERS if getattr(joint, name) != 0]
+        if kinds:
+            out.append(ParameterBlock("joint", k, tuple(joint_parameter_name(h, k) for h, _ in kinds),
+                                      tuple(name for _, name in kinds)))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -149,8 +181,13 @@ class InertialParameters:
         return tuple(b.index for b in self.blocks if b.kind == "body")
 
     @property
+    def joints(self) -> tuple[ParameterBlock, ...]:
+        """The joints' blocks (:func:`joint_blocks`), after the bodies'."""
+        return tuple(b for b in self.blocks if b.kind == "joint")
+
+    @property
     def names(self) -> tuple[str, ...]:
-        """The name of every column of ``Y``, in order: ten per body."""
+        """The name of every column of ``Y``, in order: ten per body, then the joints' (:func:`joint_blocks`)."""
         return tuple(name for b in self.blocks for name in b.names)
 
     @property
@@ -172,6 +209,21 @@ class InertialParameters:
         for i in self.bodies:
             link = robot.body_link(i)
             out += standard_parameters(link.mass, link.com, link.inertia)
+        for block in self.joints:
+            out += [getattr(robot.joints[block.index], name) for name in block.fields]
+        return out
+
+    def joint_columns(self, q, qd, qdd) -> np.ndarray:
+        """The joints' columns of ``Y`` at one float state (``n × J``): ``q̈^γ``, ``q̇^γ``, ``sgn q̇^γ`` on row ``γ``
+        — what a rigid-body regressor (Pinocchio's) lacks of ``τ = Y π`` for a robot whose joints carry them."""
+        column = {"armature": np.asarray(qdd, float), "damping": np.asarray(qd, float),
+                  "friction": np.sign(np.asarray(qd, float))}
+        out = np.zeros((self.robot.dof, sum(len(b.fields) for b in self.joints)))
+        j = 0
+        for block in self.joints:
+            for name in block.fields:
+                out[block.index, j] = column[name][block.index]
+                j += 1
         return out
 
     @cached_property
@@ -189,15 +241,20 @@ def inertial_parameters(robot: Robot) -> InertialParameters:
     numeric = robot.numeric() if robot.is_parametric else robot
     blocks = tuple(ParameterBlock("body", i, tuple(parameter_name(k, i) for k in range(len(PARAMETERS))))
                    for i in parameter_bodies(numeric))
-    return InertialParameters(numeric, blocks)
+    return InertialParameters(numeric, blocks + joint_blocks(numeric))
 
 
 def carries_inertial_symbols(robot: Robot) -> bool:
     """Whether every body of ``robot`` with mass carries the symbols of :func:`with_inertial_symbols` (and one at
-    least does)."""
+    least does), and every joint's armature, damping and friction that is not zero its symbol."""
     bodies = parameter_bodies(robot)
     if not bodies:
         return False
+    for block in joint_blocks(robot):
+        joint = robot.joints[block.index]
+        if any(getattr(joint, name) != joint_symbol(head, block.index)
+               for head, name in JOINT_PARAMETERS if name in block.fields):
+            return False
     for i in bodies:
         link, symbols = robot.body_link(i), BodySymbols.of(i)
         if not (link.mass == symbols.m and tuple(link.com) == symbols.c and tuple(map(tuple, link.inertia))
@@ -208,7 +265,8 @@ def carries_inertial_symbols(robot: Robot) -> bool:
 
 def with_inertial_symbols(robot: Robot) -> Robot:
     """``robot`` with symbols for each body's mass ``m_k``, centre of mass ``c_kx, c_ky, c_kz`` and inertia about the
-    centre ``J_kxx … J_kzz`` (body axes; ``k`` from 1), the file's numbers as the symbols' defaults; massless bodies
+    centre ``J_kxx … J_kzz`` (body axes; ``k`` from 1), and for each joint's armature, damping and friction it
+    carries ``Ia_k``, ``fv_k``, ``fc_k``, the file's numbers as the symbols' defaults; massless bodies
     and the geometry stay as they are (a parametric robot's geometry at its defaults).  A robot that carries them
     already is returned as it is."""
     if carries_inertial_symbols(robot):
@@ -223,9 +281,18 @@ def with_inertial_symbols(robot: Robot) -> Robot:
         defaults.update({s: float(v) for s, v in zip(symbols.c, link.com)})
         defaults.update({s: float(link.inertia[r][c]) for s, (r, c) in zip(symbols.J, TENSOR_ENTRIES)})
         links[child] = replace(link, mass=symbols.m, com=symbols.c, inertia=symbols.tensor())
-    return validate(replace(numeric, links=tuple(links), parameters=defaults))
+    joints = list(numeric.joints)
+    for block in joint_blocks(numeric):
+        joint, changes = joints[block.index], {}
+        for head, name in JOINT_PARAMETERS:
+            if name in block.fields:
+                defaults[joint_symbol(head, block.index)] = float(getattr(joint, name))
+                changes[name] = joint_symbol(head, block.index)
+        joints[block.index] = replace(joint, **changes)
+    return validate(replace(numeric, links=tuple(links), joints=tuple(joints), parameters=defaults))
 
 
-__all__ = ["PARAMETERS", "TENSOR_ENTRIES", "BodySymbols", "InertialParameters", "ParameterBlock",
-           "carries_inertial_symbols", "inertial_parameters", "massless", "parameter_bodies", "parameter_latex",
-           "parameter_name", "standard_parameters", "with_inertial_symbols"]
+__all__ = ["JOINT_PARAMETERS", "PARAMETERS", "TENSOR_ENTRIES", "BodySymbols", "InertialParameters", "ParameterBlock",
+           "carries_inertial_symbols", "inertial_parameters", "joint_blocks", "joint_parameter_name", "joint_symbol",
+           "massless", "parameter_bodies", "parameter_latex", "parameter_name", "standard_parameters",
+           "with_inertial_symbols"]

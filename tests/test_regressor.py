@@ -71,9 +71,9 @@ def _pinocchio_difference(formed, Y: Regressor) -> float:
     graph = formed.backend.graph(regressor_expressions(Y))
     states = random_states(robot, 3, seed=5)
     ours = evaluate_regressor(graph, robot.dof, *(np.array(x) for x in zip(*states)))
-    bodies = inertial_parameters(robot).bodies
+    parameters = inertial_parameters(robot)
     with get_engine("pinocchio")(robot) as engine:
-        theirs = np.array([engine.regressor(q, qd, qdd, bodies) for q, qd, qdd in states])
+        theirs = np.array([engine.regressor(q, qd, qdd, parameters) for q, qd, qdd in states])
     return float(np.max(np.abs(ours - theirs)) / np.max(np.abs(theirs)))
 
 
@@ -201,3 +201,73 @@ def test_bench_of_the_regressor_target_writes_rows_the_report_shows(tmp_path):
     text = write_report(frame, tmp_path / "report", ("md",))["md"].read_text()
     assert "## The regressor Y(q, q̇, q̈) = ∂τ/∂π of the standard parameters" in text
     assert "Fastest formation of the regressor Y" in text
+
+
+# ---------------------------------------------------------------------------
+# The joints' parameters: armature and friction have columns of their own
+# ---------------------------------------------------------------------------
+
+GEARED_2R = Path(__file__).resolve().parents[1] / "robots" / "data" / "geared_2r.yaml"
+
+
+def _engines_torques_are_y_pi(model, robot, seed: int) -> float:
+    """The largest ``|τ − Y π|`` over five float states, relative to the largest ``|τ|``: ``τ`` Pinocchio's inverse
+    dynamics with the robot's armature and friction (``model.armature``, its friction torques), ``π`` the file's."""
+    rng = np.random.default_rng(seed)
+    worst = 0.0
+    with get_engine("pinocchio")(robot) as engine:
+        for _ in range(5):
+            q, qd, qdd = (rng.uniform(-2, 2, robot.dof) for _ in range(3))
+            tau = engine.inverse_dynamics(q, qd, qdd)
+            worst = max(worst, float(np.max(np.abs(tau - model.Y(q, qd, qdd) @ model.pi)) / np.max(np.abs(tau))))
+    return worst
+
+
+@pytest.mark.parametrize("method", method_names())
+def test_the_joints_armature_and_friction_are_columns_of_y_by_every_method(method):
+    """The geared planar arm (each joint's I_a, f_v, f_c): six joint columns after the bodies' twenty, τ = Y π
+    exactly, Y against Pinocchio's regressor with the joints' columns, and Pinocchio's own torques — its rnea with
+    ``model.armature`` plus its friction torques, which know nothing of eombench's columns — equal to Y π of the
+    file's values."""
+    import eombench
+
+    model = eombench.regressor(str(GEARED_2R), method=method, backend="symengine")
+    assert model.ok, model.checks.to_string()
+    assert model.names[20:] == ("Ia_1", "fv_1", "fc_1", "Ia_2", "fv_2", "fc_2")
+    assert list(model.pi[20:]) == [0.05, 0.4, 0.15, 0.02, 0.2, 0.05]
+    robot = get_robot(str(GEARED_2R)).numeric()
+    assert _engines_torques_are_y_pi(model, robot, seed=3) <= 1e-12
+
+
+def test_the_first_joints_armature_regroups_into_its_bodys_inertia_and_the_second_stays():
+    """Khalil & Dombre's regrouping of a rotor: the column of I_a1 is q̈¹ on row 1, the column of I_1zz's too, so
+    I_a1 merges into I_1zzR = I_1zz + l_1² m_2 + I_a1; the second rotor's column (q̈² on row 2 alone) is nobody
+    else's. Every friction column is a base parameter: 6 of the rigid arm + 5."""
+    import eombench
+
+    model = eombench.regressor(str(GEARED_2R), method="newton_euler", backend="symengine")
+    assert len(model.base) == 11 and "Ia_1" not in model.base
+    assert {"Ia_2", "fv_1", "fc_1", "fv_2", "fc_2"} <= set(model.base)
+    zz = model.base.index("I_1zzR")                          # regrouped: I_1zz + l_1² m_2 + I_a1 (l_1 = 1)
+    assert model.regrouping[zz] == "I_1zzR = I_1zz + m_2 + Ia_1"
+    assert model.K_exact[zz, model.names.index("Ia_1")] == 1 and model.K_exact[zz, model.names.index("I_1zz")] == 1
+
+
+@pytest.mark.parametrize("backend", ["symengine", "casadi"])
+def test_an_mjcf_arms_rotors_and_damping_in_the_regressor(backend, tmp_path):
+    """The MJCF arm of the joint-dynamics tests (armature and damping from defaults and classes, a slide): its Y by
+    Newton–Euler's own route and by Lagrange's read-off, each against Pinocchio's torques with MuJoCo's compiled
+    values, and its base parameters counted against Pinocchio's numeric rank with the joints' columns."""
+    from test_joint_dynamics import GEARED_ARM
+
+    import eombench
+
+    path = tmp_path / "geared_arm.xml"
+    path.write_text(GEARED_ARM)
+    robot = load_mjcf(path)
+    for method in ("newton_euler", "lagrange"):
+        model = eombench.regressor(str(path), method=method, backend=backend)
+        assert model.ok, model.checks.to_string()
+        assert [n for n in model.names if not n.startswith(("m", "I_"))] == [
+            "Ia_1", "fv_1", "Ia_2", "fv_2", "Ia_3", "fv_3", "Ia_4", "fv_4"]
+        assert _engines_torques_are_y_pi(model, robot, seed=4) <= 1e-9

@@ -67,6 +67,7 @@ def study_report(found: RegressorStudy) -> dict:
         "convention": "π_i = (" + ", ".join(PARAMETERS) + ") about the body frame's origin O_i, Pinocchio's order",
         "standard_parameters": [{"name": name, "value": float(v)} for name, v in zip(P.names, P.values)],
         "bodies": [i + 1 for i in P.bodies],
+        "joints": [{"joint": block.index + 1, "parameters": list(block.names)} for block in P.joints],
         "base_parameters": [{"name": base.base_names[b], "pivot": P.names[j], "value": float(values[b]),
                              "regrouping": {P.names[k]: {"coefficient": float(c), "exact": str(c)}
                                             for k, c in enumerate(K[b]) if c != 0}}
@@ -119,7 +120,9 @@ def _print_study(console, found: RegressorStudy, name: str) -> None:
     own = "its own route" if "regressor" in get_method(found.method).own_routes else "read off its equations"
     console.print(f"{escape(name)} ({P.robot.dof} DoF): τ = Y(q, q̇, q̈) π with {P.count} standard parameters, ten per "
                   f"body with mass (bodies {', '.join(str(i + 1) for i in P.bodies)}): π_i = ("
-                  + ", ".join(PARAMETERS) + ") about the body's origin O_i, Pinocchio's order")
+                  + ", ".join(PARAMETERS) + ") about the body's origin O_i, Pinocchio's order"
+                  + (f"; and the joints' {', '.join(n for b in P.joints for n in b.names)} (armature I_a, viscous "
+                     "f_v and dry f_c friction: columns q̈^γ, q̇^γ, sgn q̇^γ)" if P.joints else ""))
     console.print(f"Y formed by {found.method} on {found.backend} ({own}) in {found.seconds:.3g} s")
     where = "" if found.base_backend == found.backend else f" (of {found.method} on {found.base_backend}, exact)"
     numeric = found.numeric

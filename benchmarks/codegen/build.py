@@ -202,8 +202,8 @@ def pinocchio_values(robot, states, base: tuple[int, ...] | None = None) -> dict
                "coriolis": np.array([engine.coriolis_matrix(q, qd) for q, qd, _ in states]),
                "gravity": np.array([engine.gravity_term(q) for q, _, _ in states])}
         if base is not None:
-            bodies = inertial_parameters(robot).bodies
-            out[BASE_REGRESSOR] = np.array([engine.regressor(q, qd, qdd, bodies)[:, list(base)]
+            parameters = inertial_parameters(robot)
+            out[BASE_REGRESSOR] = np.array([engine.regressor(q, qd, qdd, parameters)[:, list(base)]
                                             for q, qd, qdd in states])
         return out
 

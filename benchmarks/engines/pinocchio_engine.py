@@ -162,13 +162,15 @@ class PinocchioEngine(ReferenceEngine):
         return self._to_robot_order(tau + self._joint_friction(q_e, v))
 
     # -- the regressor of the standard parameters --------------------------------
-    def regressor(self, q, qd, qdd, bodies) -> np.ndarray:
-        """``Y`` of ``τ = Y π`` by ``pin.computeJointTorqueRegressor`` (robot order of rows): one block of ten columns
-        per 0-based body of ``bodies`` (eombench's bodies with mass,
-        :func:`~eombench.robots.inertial.parameter_bodies`), Pinocchio's block of that body's joint
+    def regressor(self, q, qd, qdd, parameters) -> np.ndarray:
+        """``Y`` of ``τ = Y π`` by ``pin.computeJointTorqueRegressor`` (robot order of rows), its columns those of
+        ``parameters`` (:func:`~eombench.robots.inertial.inertial_parameters`): one block of ten columns per body
+        with mass, Pinocchio's block of that body's joint
         (``model.inertias[1:]``: a floating robot's trunk is the free flyer's); each of Pinocchio's other blocks must
         be a massless joint's.  A floating robot's rows are ``Tᵀ Y_e(q_e, T q̇, T q̈ + Ṫ q̇)``, as
-        :meth:`inverse_dynamics`."""
+        :meth:`inverse_dynamics`.  Pinocchio's regressor is the rigid bodies'; the joints' columns (armature,
+        viscous and dry friction, which :meth:`inverse_dynamics` adds) are ``q̈^γ``, ``q̇^γ``, ``sgn q̇^γ`` of the
+        state (:meth:`~eombench.robots.inertial.InertialParameters.joint_columns`), appended."""
         if self.robot.floating:
             q_e, v, T, dT = self.floating_state(q, qd)
             a = T @ self._checked(qdd, "qdd") + dT @ self._checked(qd, "qd")
@@ -177,9 +179,9 @@ class PinocchioEngine(ReferenceEngine):
             rows = pin.computeJointTorqueRegressor(self.model, self.data, self._to_engine_order(q, "q"),
                                                    self._to_engine_order(qd, "qd"),
                                                    self._to_engine_order(qdd, "qdd"))[self._engine_index]
-        blocks = self.parameter_blocks(bodies)
-        return np.concatenate([rows[:, 10 * (jid - 1):10 * jid] for jid in blocks], axis=1) if blocks else \
-            np.zeros((self.dof, 0))
+        blocks = self.parameter_blocks(parameters.bodies)
+        return np.concatenate([rows[:, 10 * (jid - 1):10 * jid] for jid in blocks]
+                              + [parameters.joint_columns(q, qd, qdd)], axis=1)
 
     def parameter_blocks(self, bodies) -> list[int]:
         """Pinocchio's joint id of each 0-based body of ``bodies`` (the free flyer's for a floating robot's trunk),

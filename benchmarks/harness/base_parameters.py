@@ -295,7 +295,7 @@ def study(robot, method: str = "newton_euler", backend: str = "symengine", *, se
     try:
         q, qd, qdd = base.float_states()
         with get_engine("pinocchio")(P.robot) as engine:
-            stacked = np.concatenate([engine.regressor(a, b, c, P.bodies) for a, b, c in zip(q, qd, qdd)])
+            stacked = np.concatenate([engine.regressor(a, b, c, P) for a, b, c in zip(q, qd, qdd)])
     except Exception as error:  # noqa: BLE001 - an engine that cannot take the robot is said, not fatal
         checks.append(Check(method, "Pinocchio's regressor", False, f"{type(error).__name__}: {error}"))
     else:

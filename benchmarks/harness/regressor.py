@@ -12,7 +12,10 @@ whose bodies carry ``m``, ``c``, ``J_C`` as symbols (the ``regressor`` target do
     Y_h = \\frac{\\partial\\tau}{\\partial c}\\Big|_{c = 0,\\, m = 1}, \\qquad
     Y_m = \\frac{\\partial\\tau}{\\partial m}\\Big|_{c = 0}
 
-(each derivative taken at ``m = 1``, ``c = 0``, ``J_C = 0``, where it is free of the parameters).
+(each derivative taken at ``m = 1``, ``c = 0``, ``J_C = 0``, where it is free of the parameters), and the joints'
+columns (armature, viscous and dry friction, :data:`~eombench.robots.inertial.JOINT_PARAMETERS`) ``∂τ/∂I_a``,
+``∂τ/∂f_v``, ``∂τ/∂f_c`` — free of every parameter already (``q̈^γ``, ``q̇^γ``, ``sgn q̇^γ`` for a method that forms
+them right).
 
 The check (:func:`linearity_check`) is the identity itself, on the graph: ``τ − Y π ≡ 0`` with ``τ`` the method's
 own equations (its ordinary formation, not the route that formed ``Y``) and ``π`` computed from random ``m``, ``c``,
@@ -33,7 +36,15 @@ from eombench.benchmarks.harness.reduction import Check
 from eombench.graph import dag
 from eombench.methods.base import Formed, Regressor
 from eombench.notation import label
-from eombench.robots.inertial import BodySymbols, carries_inertial_symbols, parameter_bodies, standard_parameters
+from eombench.robots.inertial import (
+    JOINT_PARAMETERS,
+    BodySymbols,
+    carries_inertial_symbols,
+    joint_blocks,
+    joint_symbol,
+    parameter_bodies,
+    standard_parameters,
+)
 
 LINEARITY = "τ = Y π (the equations linear in the standard parameters)"
 """The name of :func:`linearity_check`."""
@@ -53,8 +64,9 @@ def regressor_terms(formed: Formed) -> Regressor:
         raise ValueError(f"the regressor is read off a formation on the robot with inertial symbols; form "
                          f"'{robot.name}' with target='regressor'")
     symbols = [BodySymbols.of(i) for i in parameter_bodies(robot)]
-    variables = [b.constant(s) for body in symbols for s in body.all]         # m, c, J_C: π's order, body by body
-    at = {}
+    joints = joint_symbols(robot)
+    variables = [b.constant(s) for body in symbols for s in body.all] + [b.constant(s) for s in joints]   # π's order
+    at = {b.constant(s): b.zero for s in joints}
     for body in symbols:
         at[b.constant(body.m)] = b.constant(1)
         at.update({b.constant(s): b.zero for s in (*body.c, *body.J)})
@@ -63,6 +75,13 @@ def regressor_terms(formed: Formed) -> Regressor:
         derivatives = b.jacobian(tau, variables)                          # [γ][j]: ∂τ_γ/∂(m, c, J_C)
         Y = [[e if b.is_zero(e) else b.substitute(e, at) for e in row] for row in derivatives]
     return Regressor(Y)
+
+
+def joint_symbols(robot) -> list:
+    """The symbols of the joints' parameters of a robot with inertial symbols, in the order of ``π``'s joint
+    columns (:func:`~eombench.robots.inertial.joint_blocks`)."""
+    return [joint_symbol(head, block.index) for block in joint_blocks(robot)
+            for head, name in JOINT_PARAMETERS if name in block.fields]
 
 
 def regressor_expressions(Y: Regressor) -> list:
@@ -128,9 +147,11 @@ def linearity_check(ordinary: Formed, Y: Regressor, *, states: int = 2, seed: in
     Y_graph = b.graph(regressor_expressions(Y))
     p = len(Y.Y[0]) if Y.Y else 0
     symbols = [BodySymbols.of(i) for i in parameter_bodies(robot)]
-    if p != 10 * len(symbols):
+    joints = joint_symbols(robot)
+    if p != 10 * len(symbols) + len(joints):
+        joint_text = f", and {len(joints)} of the joints' armature and friction" if joints else ""
         return Check(name, LINEARITY, False, f"Y has {p} columns; the robot's standard parameters are "
-                                             f"{10 * len(symbols)} (ten per body with mass)")
+                                             f"{10 * len(symbols) + len(joints)} (ten per body with mass{joint_text})")
 
     def draw(low, high, nonzero=True):
         while True:
@@ -149,6 +170,9 @@ def linearity_check(ordinary: Formed, Y: Regressor, *, states: int = 2, seed: in
         values.update({str(s): v for s, v in drawn.items()})
         J = body.tensor()
         pi += standard_parameters(drawn[body.m], [drawn[s] for s in body.c], [[drawn[s] for s in row] for row in J])
+    for s in joints:                                      # a joint's parameter is its own column's coefficient
+        pi.append(np.array([draw(0, 3) for _ in range(states)], dtype=object if exact else float))
+        values[str(s)] = pi[-1]
     number = "exact" if exact else "float"
     try:
         tau = [np.broadcast_to(np.asarray(v, dtype=object if exact else float), (states,))
@@ -176,5 +200,6 @@ def linearity_check(ordinary: Formed, Y: Regressor, *, states: int = 2, seed: in
                  f"{'' if exact else f' beyond {FLOAT_TOLERANCE:g} relative'})")
 
 
-__all__ = ["FLOAT_TOLERANCE", "LINEARITY", "evaluate_regressor", "linearity_check", "regressor_expressions",
+__all__ = ["FLOAT_TOLERANCE", "LINEARITY", "evaluate_regressor", "joint_symbols", "linearity_check",
+           "regressor_expressions",
            "regressor_terms", "state_inputs"]

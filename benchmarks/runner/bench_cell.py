@@ -316,9 +316,9 @@ def run_reference(spec: dict) -> dict:
             qd = check_rates(robot, STATES)
             out["qd"] = qd.tolist()
     if target == "regressor":               # Pinocchio alone has a regressor: its computeJointTorqueRegressor
-        bodies = inertial_parameters(robot).bodies
+        parameters = inertial_parameters(robot)
         with get_engine("pinocchio")(robot) as engine:
-            Y = [engine.regressor(qs, qds, qdds, bodies).tolist() for qs, qds, qdds in zip(q, qd, qdd)]
+            Y = [engine.regressor(qs, qds, qdds, parameters).tolist() for qs, qds, qdds in zip(q, qd, qdd)]
         out.update(engines={"pinocchio": {"regressor": Y}}, reference="pinocchio", values={"regressor": Y},
                    reduced=True, check="")
         return out

@@ -102,7 +102,7 @@ from eombench.methods.steps import (
     unique,
     vector,
 )
-from eombench.robots.inertial import PARAMETERS, TENSOR_ENTRIES, parameter_bodies, standard_parameters
+from eombench.robots.inertial import PARAMETERS, TENSOR_ENTRIES, joint_blocks, parameter_bodies, standard_parameters
 from eombench.robots.model import Robot
 
 
@@ -363,7 +363,9 @@ class Method(FormationMethod):
                                                        **({"external (i, f_e, n_e)": external} if external else {})})
 
     def _regressor(self, robot: Robot, backend: Backend) -> Formed:
-        """``Y`` column by column: each body's ten columns at its motion of the outward pass, climbed to the base."""
+        """``Y`` column by column: each body's ten columns at its motion of the outward pass, climbed to the base;
+        then each joint's own (armature, viscous, dry friction: ``q̈^γ``, ``q̇^γ``, ``sgn q̇^γ`` on row ``γ``, the
+        terms ``I_a q̈^γ + D_γ`` of its drive ``τ_γ`` with their parameter taken out)."""
         nq = robot.dof
         x = coordinates(backend, nq, robot.constraint_rows)
         bodies = forward_kinematics(robot, backend, x.q)
@@ -379,6 +381,15 @@ class Method(FormationMethod):
                 for gamma, drive in climbed(bodies, i, f, n).items():
                     if drive is not None:
                         Y[gamma][len(PARAMETERS) * block + k] = drive
+        own = {"armature": lambda g: x.qdd[g], "damping": lambda g: x.qd[g],
+               "friction": lambda g: backend.sign(x.qd[g])}
+        for joint in joint_blocks(robot):
+            for name in joint.fields:
+                column = [backend.zero] * nq
+                column[joint.index] = own[name](joint.index)
+                for gamma in range(nq):
+                    Y[gamma].append(column[gamma])
+                parameters.append(backend.constant(getattr(robot.joints[joint.index], name)))
         f, n = [None] * nq, [None] * nq                          # (10.40) the cuts' reactions, as in the mhg route
         external = self._external_loads(robot, backend, bodies, x, f, n)
         inward(bodies, f, n)
