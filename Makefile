@@ -58,10 +58,10 @@ lint: setup
 # the Pinocchio C++ timing program of `eombench evaluate` (built once per machine, ~2 min, then cached)
 test: setup lint
 	-@$(BIN)/python -m eombench.benchmarks.codegen.pinocchio_cpp
-	$(BIN)/python -m pytest -n 2
+	$(BIN)/python -m pytest -n 2 --dist worksteal
 
 test-slow: setup
-	$(BIN)/python -m pytest -n 2 -m slow
+	$(BIN)/python -m pytest -n 2 --dist worksteal -m slow
 
 clean:
 	rm -rf $(VENV) .pytest_cache .hypothesis demo results report tests/screenshots

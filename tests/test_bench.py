@@ -153,7 +153,9 @@ def test_the_check_names_the_entry_where_a_result_differs_from_the_reference():
 
 
 def test_a_cell_over_its_time_limit_is_killed_and_recorded_as_timeout_soon_after():
-    spec = {"kind": "cell", "robot": "puma560", "method": "lagrange", "backend": "sympy", "repetition": 0}
+    # Lagrange on sympy forms a random 12-joint chain in more than a minute here (the PUMA 560, once the cell this
+    # test used, takes half a second since its model is read without float noise)
+    spec = {"kind": "cell", "robot": "chain:12", "method": "lagrange", "backend": "sympy", "repetition": 0}
     result = execute(spec, timeout=3.0, memory_mb=8000, check_timeout=600)
     assert result["status"] == "timeout" and "3 s on the formation" in result["error"]
     assert result["check_status"] == "skipped"

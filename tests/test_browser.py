@@ -155,6 +155,7 @@ MECHANISM = """(() => { const svg = document.querySelector('#mechanism-animation
             at0: [a.x, a.y, a.width, a.height], at04: [b.x, b.y, b.width, b.height]}; })()"""
 
 
+@pytest.mark.slow      # the four-bar demo built again for the browser (~30 s): make test-slow
 def test_the_fourbar_demo_opens_offline_and_animates_its_mechanism(browser, fourbar_demo):
     page, requests = open_offline(browser, fourbar_demo, "demo-fourbar.png")
     assert all(url.startswith(("file://", "data:")) for url in requests), requests

@@ -114,6 +114,7 @@ def test_bad_constraints_are_one_line_and_exit_2(tmp_path, case, text, expected)
     assert len(lines) == 1 and expected in lines[0] and "Traceback" not in result.stderr, (case, result.stderr)
 
 
+@pytest.mark.slow      # a bench of a mechanism on every backend (~17 s): make test-slow
 def test_bench_on_a_mechanism_checks_the_constrained_accelerations(tmp_path):
     """Every method's cell on the four-bar, for every target: equivalent, with its KKT q̈ against Pinocchio's
     (qdd_vs_…)."""

@@ -210,6 +210,7 @@ def _flipped(reactions):
     return cut_reactions
 
 
+@pytest.mark.slow      # a second four-bar demo with a wrong method (~26 s): make test-slow
 def test_a_method_with_a_wrong_multiplier_term_fails_the_demo(fourbar):
     """D'Alembert with the cut's reaction of the wrong sign: its J differs from the others (symbolically, in
     verify's exact multiplier check and against Pinocchio's λ), and the verdict is FAILED."""

@@ -179,6 +179,7 @@ def test_a_compile_past_its_time_limit_leaves_no_process_of_the_compiler(tmp_pat
     assert _gone(int(pidfile.read_text()))
 
 
+@pytest.mark.slow      # a dask cluster started and a worker killed (~16 s): make test-slow
 def test_a_dask_worker_killed_mid_cell_leaves_no_duplicate_and_no_lost_row(faulty, tmp_path, monkeypatch):
     from distributed import LocalCluster
 

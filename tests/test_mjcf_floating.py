@@ -5,8 +5,9 @@ of the robot (through Pinocchio, which reads its exported URDF) must equal MuJoC
 ``qfrc_bias`` (gravity off, and at rest) at random states, with ``q`` = MuJoCo's ``qpos`` joint for joint.
 A floating robot's six free-joint coordinates are brought to MuJoCo's free joint (position and quaternion,
 world linear and body angular velocity) by :func:`~eombench.robots.floating.velocity_map`:
-``M = Sᵀ M_mj S``, ``C q̇ = Sᵀ (M_mj Ṡ q̇ + C_mj v)``, ``g = Sᵀ g_mj``.  MuJoCo's armature (on the humanoid's
-joints) is set to zero there: it is not part of the rigid-body model of (10.9).
+``M = Sᵀ M_mj S``, ``C q̇ = Sᵀ (M_mj Ṡ q̇ + C_mj v)``, ``g = Sᵀ g_mj``.  The humanoid's joints carry armature,
+which the loader reads and Pinocchio's model carries (``model.armature``), so ``M`` holds it on both sides; its
+damping is a passive force, apart from ``C q̇`` on both sides too (``tests/test_joint_dynamics.py`` compares it).
 """
 
 from __future__ import annotations
@@ -40,9 +41,7 @@ origin, axes such as ``2 1 1``; its torso is welded to the world (MuJoCo's own f
 
 
 def _mujoco(xml: str) -> mujoco.MjModel:
-    model = mujoco.MjModel.from_xml_string(xml)
-    model.dof_armature[:] = 0.0
-    return model
+    return mujoco.MjModel.from_xml_string(xml)
 
 
 def _qpos(robot: Robot, q) -> np.ndarray:

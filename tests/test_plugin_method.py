@@ -79,6 +79,7 @@ def test_explain_prints_the_steps_the_plugin_declares_then_the_form(installed):
     assert r"\frac{\partial \dot{\vec r}_{2}}{\partial \dot q_{1}}" in done.stdout     # ∂ṙ_2/∂q̇_1, its own quantity
 
 
+@pytest.mark.slow      # a demo with five methods (~19 s): make test-slow
 def test_the_teaching_page_gives_the_plugin_its_column_after_the_handouts_four(installed, tmp_path):
     done = run(installed, "demo", "--robot", "planar_2r", "--out", str(tmp_path / "demo"))
     assert done.returncode == 0, done.stdout + done.stderr

@@ -128,6 +128,7 @@ def test_a_full_disk_mid_row_leaves_the_store_as_it_was(tmp_path, monkeypatch):
     assert (tmp_path / "results.jsonl").read_bytes() == before
 
 
+@pytest.mark.slow      # two bench runs to the file-size limit (~15 s): make test-slow
 def test_a_run_that_hits_a_file_size_limit_ends_at_once_in_one_line_and_the_rerun_completes_it(tmp_path, monkeypatch):
     """A real failing write: the kernel's file-size limit (``RLIMIT_FSIZE``) cuts the store's growth
     after about one more row, as a full disk would.  A cell that would hang for minutes runs beside: the
