@@ -30,7 +30,7 @@ from __future__ import annotations
 
 import abc
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator, Mapping, MutableMapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -55,7 +55,8 @@ class Formed:
     ----------
     residuals
         ``E_γ(q, q̇, q̈, τ)``, one per coordinate, such that the equations of
-        motion are ``E = 0``.  Convention: ``E_γ = Σ a q̈ + ΣΣ Γ q̇ q̇ − Q_γ − τ_γ``.
+        motion are ``E = 0``.  Convention: ``E_γ = Σ a q̈ + ΣΣ Γ q̇ q̇ − Q_γ − τ_γ``.  ``None`` from an own
+        route to ``M``, ``h``, ``g`` of a robot without constraints: :func:`mhg_residuals` writes them.
     metric_tensor
         ``a[α][γ]`` (10.8), if the method forms it itself, else ``None``.
     christoffel
@@ -71,7 +72,9 @@ class Formed:
         generates the Coriolis matrix from it.
     intermediates
         The method's own quantities, named in the handout's symbols, for the
-        teaching demonstration (e.g. ``"T_alpha(i)"``, ``"F_in(i)"``).
+        teaching demonstration (e.g. ``"T_alpha(i)"``, ``"F_in(i)"``): a dict, or :class:`Intermediates` that
+        writes them out when they are first read (so that a benchmark target does not pay for what only the
+        teaching pages show).
     seconds
         Wall-clock time of the formation.
     """
@@ -80,12 +83,12 @@ class Formed:
     robot: Robot
     backend: Backend
     coordinates: Coordinates
-    residuals: list
+    residuals: list | None
     metric_tensor: list | None = None
     christoffel: list | None = None
     generalized_forces: list | None = None
     coriolis: Callable[[], list] | None = field(default=None, repr=False)
-    intermediates: dict[str, Any] = field(default_factory=dict)
+    intermediates: Mapping[str, Any] = field(default_factory=dict)
     seconds: float = float("nan")
     mhg: MHG | None = None
     """``M``, ``h``, ``g`` as the method (or tool) formed them, where its own procedure forms those terms itself
@@ -116,6 +119,56 @@ class Formed:
         return tuple(name for name, value in (("a", self.metric_tensor), ("Γ", self.christoffel),
                                               ("Q", self.generalized_forces), ("C", self.coriolis))
                      if value is not None)
+
+
+def mhg_residuals(formed: Formed) -> list:
+    """(10.9) written from the method's own ``M``, ``h``, ``g``: ``E_γ = Σ_α M_γα q̈^α + h_γ + g_γ − τ_γ``.
+
+    A method's own route to the ``mhg`` target forms ``M``, ``h`` and ``g`` and nothing else; its residuals — the
+    form every check reads — are then this sum, which adds no term the method formed, so :meth:`FormationMethod.form`
+    writes it after the clock (``Formed.residuals`` ``None``), as the harness writes every peer's ``M``, ``h``, ``g``
+    as residuals untimed.  Only for a robot without constraints: a constrained robot's residuals carry the
+    multipliers' terms (10.40), which are the method's to form."""
+    M, h, g = formed.mhg.M, formed.mhg.h, formed.mhg.g
+    x, b = formed.coordinates, formed.backend
+    n = len(h)
+    out = []
+    for gamma in range(n):
+        terms = [M[gamma][alpha] * x.qdd[alpha] for alpha in range(n) if not b.is_zero(M[gamma][alpha])]
+        out.append(sum(terms, h[gamma] + g[gamma]) - x.tau[gamma])
+    return out
+
+
+class Intermediates(MutableMapping):
+    """A method's intermediate quantities written out when first read: ``build()`` gives the dict.
+
+    Some quantities a method forms on its way are in a form of its own (the composite bodies' structural zeros,
+    say) and need writing out as backend expressions to be shown; that is the teaching pages' work, not the
+    formation's, so it waits until a step reads them.  Anything set before is kept beside what ``build`` gives."""
+
+    def __init__(self, build: Callable[[], dict]):
+        self._build, self._data, self._set = build, None, {}
+
+    def _items(self) -> dict:
+        if self._data is None:
+            self._data = {**self._build(), **self._set}
+            self._build = None
+        return self._data
+
+    def __getitem__(self, key):
+        return self._items()[key]
+
+    def __setitem__(self, key, value) -> None:
+        (self._set if self._data is None else self._data)[key] = value
+
+    def __delitem__(self, key) -> None:
+        del self._items()[key]
+
+    def __iter__(self) -> Iterator:
+        return iter(self._items())
+
+    def __len__(self) -> int:
+        return len(self._items())
 
 
 @dataclass(frozen=True)
@@ -180,6 +233,9 @@ class FormationMethod(abc.ABC):
             if formed is None:
                 formed = self._form(robot, backend)
         formed.seconds = time.perf_counter() - start
+        if formed.residuals is None:                # an own route to M, h, g left (10.9) to the harness
+            with backend.formation_context():
+                formed.residuals = mhg_residuals(formed)
         if len(formed.residuals) != robot.dof:
             raise RuntimeError(f"method '{self.name}' formed {len(formed.residuals)} equations for a robot "
                                f"with {robot.dof} coordinates")

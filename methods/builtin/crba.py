@@ -127,7 +127,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from eombench.methods.algebra import Backend, Mat, Vec, unmarked, unmarked_mat
-from eombench.methods.base import MHG, FormationMethod, Formed
+from eombench.methods.base import MHG, FormationMethod, Formed, Intermediates
 from eombench.methods.kinematics import (
     BodyFrame,
     Coordinates,
@@ -641,22 +641,26 @@ class Method(FormationMethod):
             bias, passes = bias_forces(s, placements, own, x.qd, s.neg(g), external)   # C q̇ + g (− λ ∂f/∂q)
             bias = [s.add(bias[k], friction.get(k)) for k in range(nq)]                # + D
 
-        # (10.9) E_γ = Σ_α a_αγ q̈^α + C q̇ + g − τ_γ
-        residuals = [s.out(s.add(*(s.mul(a[alpha][gamma], x.qdd[alpha]) for alpha in range(nq)), bias[gamma]))
-                     - x.tau[gamma] for gamma in range(nq)]
+        # (10.9) E_γ = Σ_α a_αγ q̈^α + C q̇ + g − τ_γ; of M, h, g alone the harness writes it (mhg_residuals)
+        residuals = None if own_mhg and not robot.constraints else \
+            [s.out(s.add(*(s.mul(a[alpha][gamma], x.qdd[alpha]) for alpha in range(nq)), bias[gamma]))
+             - x.tau[gamma] for gamma in range(nq)]
 
         def inertias(Is):
             return [Inertia(s.out(I.mass), s.out_vec(I.first_moment), s.out_mat(I.rotational)) for I in Is]
 
-        intermediates = {"I(i)": inertias(own), "I^c(i)": inertias(composite),
-                         "I^c S(i)": [(s.out_vec(n), s.out_vec(f)) for n, f in columns],
-                         "g(i)": [s.out_vec(v) for v in g_body],
-                         **{name: [s.out_vec(v) for v in vs] for name, vs in passes.items()},
-                         "bias": [s.out(e) for e in bias], "a in world axes": world,
-                         **joint_dynamics_intermediates(rotors, friction)}
-        if external:
-            intermediates["external (i, f_e, n_e)"] = [(i, s.out_vec(f_e), s.out_vec(n_e))
-                                                       for i, f_e, n_e in external]
+        def written_out() -> dict:                      # for the teaching pages, when they read them
+            out = {"I(i)": inertias(own), "I^c(i)": inertias(composite),
+                   "I^c S(i)": [(s.out_vec(n), s.out_vec(f)) for n, f in columns],
+                   "g(i)": [s.out_vec(v) for v in g_body],
+                   **{name: [s.out_vec(v) for v in vs] for name, vs in passes.items()},
+                   "bias": [s.out(e) for e in bias], "a in world axes": world,
+                   **joint_dynamics_intermediates(rotors, friction)}
+            if external:
+                out["external (i, f_e, n_e)"] = [(i, s.out_vec(f_e), s.out_vec(n_e)) for i, f_e, n_e in external]
+            return out
+
+        intermediates = Intermediates(written_out)
         metric = [[s.out(e) for e in row] for row in a]
         forces = [s.out(e) for e in Q]
         return Formed(

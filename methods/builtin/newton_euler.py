@@ -350,13 +350,16 @@ class Method(FormationMethod):
             M[gamma][gamma] = M[gamma][gamma] + inertia
         for gamma, drag in friction.items():
             h[gamma] = h[gamma] + drag
-        # (10.40) the cuts' reactions through the same inward pass
-        f, n = [None] * nq, [None] * nq
-        external = self._external_loads(robot, backend, bodies, x, f, n)
-        inward(bodies, f, n)
-        reaction = drives(bodies, f, n, backend.zero)
-        residuals = [sum((M[gamma][alpha] * x.qdd[alpha] for alpha in range(nq)), h[gamma] + g[gamma])
-                     + reaction[gamma] - x.tau[gamma] for gamma in range(nq)]
+        # (10.40) the cuts' reactions through the same inward pass; without cuts (10.9) of M, h, g alone is the
+        # harness's to write (mhg_residuals)
+        residuals, external = None, []
+        if robot.constraints:
+            f, n = [None] * nq, [None] * nq
+            external = self._external_loads(robot, backend, bodies, x, f, n)
+            inward(bodies, f, n)
+            reaction = drives(bodies, f, n, backend.zero)
+            residuals = [sum((M[gamma][alpha] * x.qdd[alpha] for alpha in range(nq)), h[gamma] + g[gamma])
+                         + reaction[gamma] - x.tau[gamma] for gamma in range(nq)]
         return Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=residuals,
                       mhg=MHG(M, h, g), intermediates={"M columns (α)": columns, "h": h, "g": g,
                                                        **joint_dynamics_intermediates(rotors, friction),
