@@ -129,7 +129,7 @@ def build(paths) -> dict | None:
         checks = [f"{'ok' if c['ok'] else 'FAILS'}: {c['name']} ({c['detail']})" for c in row.get("checks", [])]
         if zero:
             checks.insert(0, f"{'ok' if zero['ok'] else 'FAILS'}: zero noise recovers the base parameters to "
-                             f"{zero['tol']:g} ({zero['detail']})")
+                             f"{zero['tol']:g} of the largest true value ({zero['detail']})")
         experiments.append({
             "row": row, "id": anchor("identification", safe),
             "text": (f"{row['robot']} ({row['dof']} DoF): {row['base_parameters']} base parameters of "

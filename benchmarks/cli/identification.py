@@ -265,7 +265,7 @@ def _print_identification(console, result, name: str, store, recovered: dict | N
                       f"{', '.join(f'{r:.3g}' for r in e.torque_rms)})")
     if recovered is not None:
         console.print(f"{'ok' if recovered['ok'] else '[red]FAILS[/red]'}  zero noise recovers the base parameters "
-                      f"to {recovered['tol']:g}: {escape(recovered['detail'])}")
+                      f"to {recovered['tol']:g} of the largest true value: {escape(recovered['detail'])}")
     for c in found.checks:
         console.print(f"{'ok' if c.ok else '[red]FAILS[/red]'}  {escape(c.name)}: {escape(c.detail)}")
     console.print(f"store: {store} (eombench report {store.parent} shows it)")

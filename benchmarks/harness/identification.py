@@ -64,7 +64,7 @@ NOISE = (0.0, 0.01)
 WLS_ROUNDS = 4
 """Rounds of the weighted least squares (each joint's ``σ_j`` from the previous round's residual)."""
 ZERO_NOISE_TOL = 1e-9
-"""At zero noise every base parameter comes back within this of the largest true value (relative)."""
+"""At zero noise every base parameter comes back within this of the largest true value (relative to ``|π_b|∞``)."""
 
 
 @dataclass
@@ -167,21 +167,29 @@ class Identification:
         return self.study.base_values
 
     def zero_noise(self) -> dict | None:
-        """Whether at zero noise every base parameter came back within :data:`ZERO_NOISE_TOL`: relative to its true
-        value, or to the largest true value where its own is zero; ``None`` without a zero-noise level."""
+        """Whether at zero noise every base parameter came back within :data:`ZERO_NOISE_TOL` of the largest true
+        value (the error relative to ``|π_b|∞``); ``None`` without a zero-noise level.  Each parameter's error relative
+        to its own value is reported beside it: for one many orders below the largest (the iiwa's ``I_6yz``, 1e-7
+        of it) float64 torques carry it only to their rounding, ~1e-16 of the largest, so its own relative error
+        is the rounding's, not the identification's."""
         estimate = next((e for e in self.estimates if e.noise == 0), None)
         if estimate is None:
             return None
         truth, found = self.truth, estimate.identified
         scale = float(np.max(np.abs(truth)))
+        error = np.abs(found - truth)
+        relative = float(np.max(error)) / scale
         nonzero = truth != 0
-        relative = float(np.max(np.abs(found - truth)[nonzero] / np.abs(truth[nonzero]))) if nonzero.any() else 0.0
-        zero = float(np.max(np.abs(found[~nonzero]))) / scale if (~nonzero).any() else 0.0
-        ok = relative <= ZERO_NOISE_TOL and zero <= ZERO_NOISE_TOL
-        return {"ok": ok, "relative": relative, "zeros": zero, "tol": ZERO_NOISE_TOL,
-                "detail": f"largest relative error {relative:.2g} of the {int(nonzero.sum())} base parameters with a "
-                          f"non-zero true value; the {int((~nonzero).sum())} whose true value is zero within "
-                          f"{zero:.2g} of the largest"}
+        own = error[nonzero] / np.abs(truth[nonzero])
+        worst = int(np.flatnonzero(nonzero)[np.argmax(own)]) if nonzero.any() else None
+        names = self.study.base.base_names
+        ok = relative <= ZERO_NOISE_TOL
+        return {"ok": ok, "relative": relative, "tol": ZERO_NOISE_TOL,
+                "own_relative": float(np.max(own)) if nonzero.any() else 0.0,
+                "detail": f"largest error {relative:.2g} of the largest true value over the {truth.size} base "
+                          "parameters" + (f"; relative to its own value at most {float(np.max(own)):.2g} "
+                                          f"({names[worst]}, true {truth[worst]:.3g}, {abs(truth[worst]) / scale:.2g} "
+                                          "of the largest)" if worst is not None else "")}
 
     def as_dict(self) -> dict:
         base = self.study.base
