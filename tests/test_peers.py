@@ -6,6 +6,7 @@ from __future__ import annotations
 import concurrent.futures as cf
 import dataclasses
 import json
+import os
 import re
 import sys
 from pathlib import Path
@@ -240,6 +241,19 @@ def test_a_run_whose_every_row_is_not_applicable_says_so_and_exits_zero(tmp_path
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr and "not applicable: urdf2casadi" in done.stdout
     assert "base floats" in done.stdout and "equations s" not in done.stdout
+
+
+def test_scale_with_a_peer_that_cannot_form_its_target_says_so_in_its_summary(tmp_path):
+    """`scale` runs every peer by default; on the canonical target none can form: its row says "not applicable",
+    and the summary prints (its count columns are NaN there, which once broke their integer format)."""
+    import subprocess
+
+    script = str(Path(sys.executable).parent / "eombench")
+    done = subprocess.run([script, "scale", "--n", "1..2", "--methods", "newton_euler,urdf2casadi", "--backends",
+                           "symengine", "--out", str(tmp_path), "--quiet"], capture_output=True, text=True, timeout=300,
+                          env={**os.environ, "COLUMNS": "250"})
+    assert done.returncode == 0 and "Traceback" not in done.stderr, done.stderr
+    assert "not applicable at N" in done.stdout and "Growth with the number of joints" in done.stdout
 
 
 def _bench(tmp_path, *args):

@@ -357,6 +357,8 @@ def _failures(written: list[dict], strict_peers: bool = False) -> tuple[list[str
 def _fmt(x, spec=".3g", none="–") -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return none
+    if spec == "d":                 # a count in a column pandas made float (a row without it holds NaN)
+        x = int(x)
     return format(x, spec)
 
 
