@@ -37,14 +37,14 @@ demo: setup
 readme: setup
 	$(BIN)/python -m eombench.reports.readme docs/run --readme README.md --figure docs/findings.png
 
-# The documented larger run behind the README's findings (hours on 2 cores): every method and peer on three arms,
-# the random chains to N = 12 (the canonical form and tau), the generated code beside Pinocchio; then `make readme`.
-# It resumes: a rerun forms only the cells missing from docs/run (give FORCE=--force to form them all again).
+# The documented larger run behind the README's findings (about 20 minutes on 2 cores): every method and peer on
+# three arms, one repetition, a minute's limit per formation; the random chains to N = 12 (the canonical form); the
+# generated code of Newton-Euler and the composite bodies beside Pinocchio's C++; then `make readme`. It resumes: a
+# rerun forms only the cells missing from docs/run (give FORCE=--force to form them all again).
 documented-run: setup
-	$(BIN)/eombench bench --robots planar_2r,puma560,iiwa --repeat 3 --out docs/run --quiet $(FORCE)
-	$(BIN)/eombench scale --n 1..12 --out docs/run --quiet $(FORCE)
-	$(BIN)/eombench scale --target tau --n 1..12 --out docs/run --quiet $(FORCE)
-	$(BIN)/eombench evaluate --robots puma560,iiwa --methods newton_euler,crba,lagrange --backends casadi,symengine --out docs/run --quiet
+	$(BIN)/eombench bench --robots planar_2r,puma560,iiwa --repeat 1 --timeout 60 --out docs/run --quiet $(FORCE)
+	$(BIN)/eombench scale --n 1..12 --timeout 60 --out docs/run --quiet $(FORCE)
+	$(BIN)/eombench evaluate --robots puma560,iiwa --methods newton_euler,crba --backends symengine --out docs/run --quiet
 	$(MAKE) readme
 
 # ruff (pyproject.toml's rule set) and the layer contract (import-linter: every import, those inside functions
