@@ -195,6 +195,7 @@ def test_the_summary_says_which_limit_ran_out():
     assert row["check"] == "check timeout at N = 6"
 
 
+@pytest.mark.slow      # a scale of τ over three methods and sizes (~14 s): make test-slow
 def test_scale_target_tau_forms_the_inverse_dynamics_alone_and_checks_it_against_pinocchio(tmp_path):
     result = eombench("scale", "--target", "tau", "--n", "1..3", "--methods", "newton_euler,general_laws",
                       "--backends", "casadi", "--out", str(tmp_path), "--json")
@@ -268,6 +269,7 @@ def test_the_growth_interval_covers_the_true_exponent_and_narrows_with_more_poin
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow      # a run killed and resumed (~19 s): make test-slow
 def test_a_run_killed_with_sigkill_keeps_every_finished_cell_and_the_rerun_runs_only_the_missing(tmp_path):
     out = tmp_path / "store"
     args = ["bench", "--robots", "planar_2r", "--methods", "newton_euler,dalembert", "--backends",

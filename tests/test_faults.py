@@ -118,6 +118,7 @@ def _gone(pid: int, within_s: float = 5.0) -> bool:
     return False
 
 
+@pytest.mark.slow      # a compiler held past two limits (~14 s): make test-slow
 @pytest.mark.parametrize("limit", ["memory", "timeout"])
 def test_a_cell_killed_by_a_limit_takes_the_compiler_it_started_with_it(faulty, tmp_path, monkeypatch, limit):
     """The child holds 450 MB in a process group of its own, as GCC does on a big file: its memory is the cell's

@@ -289,6 +289,7 @@ def test_bench_runs_the_peers_beside_the_methods_and_compares_only_rows_of_one_t
     assert set(TARGETS) >= {r["target"] for r in rows}
 
 
+@pytest.mark.slow      # a bench with a crashing peer (~11 s): make test-slow
 def test_a_peers_crash_is_its_row_and_a_line_not_the_runs_exit_code(tmp_path, monkeypatch):
     """urdf2casadi crashes in its formation here (a stand-in that raises shadows it): bench exits 0, the row is
     an error and the summary says so; with --strict-peers the same crash fails the run."""

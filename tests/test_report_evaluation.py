@@ -62,6 +62,7 @@ def _best(frame, robot: str, function: str):
     return rows.loc[rows.batch_us.idxmin()]
 
 
+@pytest.mark.slow      # a report of the evaluation store alone (~15 s): make test-slow
 def test_a_folder_with_only_the_evaluation_makes_a_report(stores, tmp_path):
     frame = load_results(stores["good"])
     assert frame.empty and frame.attrs["evaluation"] == [str(stores["good"] / FILENAME)]

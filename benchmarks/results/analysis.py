@@ -263,7 +263,7 @@ def stopped_at(g) -> str:
     if not len(stop) or stop.dof.iloc[0] != stop.dof.iloc[0]:
         return ""
     first, n = stop.iloc[0], int(stop.dof.iloc[0])
-    kind = first.status.split(" ×")[0]                    # a summary's status is a tally: "skipped ×2"
+    kind = first.status if first.status in REFUSED else first.status.split(" ")[0]   # a tally: "skipped 2"
     if kind == "skipped" and str(first.get("error") or "").startswith(PREDICTED):
         return f"formation predicted over the limit at N = {n}"
     if kind == "skipped" and str(first.get("error") or "").startswith(CHECK_STOPPED):
