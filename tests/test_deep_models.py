@@ -623,6 +623,7 @@ states and builds; any difference of model (an inertia, an axis, a frame, gravit
 (PyBullet's own diagonalization of inertias was 6e-6)."""
 
 
+@pytest.mark.slow      # the engines on a 1,000-joint chain (~4 s): make test-slow
 def test_references_on_chain_1000_compare_mujoco_with_drake_and_say_why_the_others_are_left_out(monkeypatch):
     """Pinocchio's Data for 1,000 coordinates would take 66 GB (here: with 24 GB available), PyBullet reads 128
     positions: both are left out before anything is built, with their reasons, and MuJoCo and Drake, which

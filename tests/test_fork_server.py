@@ -18,6 +18,10 @@ from eombench.benchmarks.results.store import Store
 from eombench.benchmarks.runner import supervisor
 from eombench.benchmarks.runner.bench import Cell, Plan, Runner
 
+# The fork server is opt-in (it biases formation times, docs/benchmark.md); its tests start servers and cells
+# (~21 s in all): make test-slow.
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture
 def reports(tmp_path, monkeypatch):

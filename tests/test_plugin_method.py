@@ -70,6 +70,7 @@ def test_bench_times_and_checks_the_plugin_in_its_own_cells(installed, tmp_path)
     assert all(r["status"] == "ok" and r["equivalent"] is True for r in rows), rows
 
 
+@pytest.mark.slow      # explain of a plugin through the console script (~9 s): make test-slow
 def test_explain_prints_the_steps_the_plugin_declares_then_the_form(installed):
     done = run(installed, "explain", "planar_2r", "--method", "jourdain", "--format", "md")
     assert done.returncode == 0, done.stderr
