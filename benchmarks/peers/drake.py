@@ -75,7 +75,7 @@ from eombench.benchmarks.engines.drake_plant import (
 from eombench.benchmarks.peers.base import Peer
 from eombench.graph.dag import ADD, CONST, COS, MUL, POW, SIGN, SIN, SYM
 from eombench.methods.backends import get_backend
-from eombench.methods.base import MHG, Formed
+from eombench.methods.base import MHG, Formed, mhg_residuals
 from eombench.methods.kinematics import coordinates
 from eombench.robots.floating import WORLD, velocity_map_entries
 from eombench.robots.model import Robot
@@ -379,9 +379,9 @@ class DrakeSymbolic(Peer):
                     M = T.T * M_d * T
                     h = T.T * (M_d * (dT * sp.Matrix(x.qd)) + sp.Matrix(terms.h))
                     terms = MHG(M.tolist(), list(h), list(T.T * sp.Matrix(terms.g)))
-                E = [sp.Add(*(terms.M[r][c] * x.qdd[c] for c in range(n)), terms.h[r], terms.g[r], -x.tau[r])
-                     for r in range(n)]
-                formed = Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=E, mhg=terms)
+                formed = Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=None,
+                                mhg=terms)
+                formed.residuals = mhg_residuals(formed)          # (10.9) of the tool's M, h, g
         formed.intermediates["conversion_seconds"] = time.perf_counter() - start
         return formed
 

@@ -88,7 +88,7 @@ from sympy.core.cache import clear_cache
 from eombench.benchmarks.peers.base import Peer
 from eombench.graph.dag import map_shared
 from eombench.methods.backends import get_backend
-from eombench.methods.base import MHG, Formed
+from eombench.methods.base import MHG, Formed, mhg_residuals
 from eombench.methods.kinematics import coordinates
 from eombench.robots.export import to_urdf
 from eombench.robots.model import Joint, Link, Robot, validate
@@ -282,8 +282,10 @@ class SkidyPeer(Peer):
             h[position[r]], g[position[r]] = rebuilt(terms["h"][r]), rebuilt(terms["g"][r])
             for c in range(n):
                 M[position[r]][position[c]] = rebuilt(terms["M"][r, c])
-        E = [sp.Add(*(M[r][c] * x.qdd[c] for c in range(n)), h[r], g[r], -x.tau[r]) for r in range(n)]
-        return Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=E, mhg=MHG(M, h, g))
+        formed = Formed(method=self.name, robot=robot, backend=backend, coordinates=x, residuals=None,
+                        mhg=MHG(M, h, g))
+        formed.residuals = mhg_residuals(formed)                  # (10.9) of the tool's M, h, g
+        return formed
 
 
 PEERS = [SkidyPeer]
