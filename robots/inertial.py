@@ -155,6 +155,15 @@ def joint_symbol(head: str, joint: int) -> sp.Symbol:
     return sp.Symbol(joint_parameter_name(head, joint), real=True)
 
 
+def joint_column(field: str, qd, qdd, sign):
+    """The coefficient of a joint's parameter ``field`` (a :data:`JOINT_PARAMETERS` field) in its own row ``γ`` of
+    ``Y``, for any scalars ``q̇^γ``, ``q̈^γ`` and their ``sign``: ``q̈^γ`` (armature), ``q̇^γ`` (damping),
+    ``sgn q̇^γ`` (friction)."""
+    if field == "armature":
+        return qdd
+    return qd if field == "damping" else sign(qd)
+
+
 def joint_blocks(robot: Robot) -> tuple[ParameterBlock, ...]:
     """One block per joint that carries armature, damping or friction (nonzero: a number, or a symbol of a
     parametric robot), with the kinds it carries in :data:`JOINT_PARAMETERS`' order."""
@@ -216,13 +225,12 @@ class InertialParameters:
     def joint_columns(self, q, qd, qdd) -> np.ndarray:
         """The joints' columns of ``Y`` at one float state (``n × J``): ``q̈^γ``, ``q̇^γ``, ``sgn q̇^γ`` on row ``γ``
         — what a rigid-body regressor (Pinocchio's) lacks of ``τ = Y π`` for a robot whose joints carry them."""
-        column = {"armature": np.asarray(qdd, float), "damping": np.asarray(qd, float),
-                  "friction": np.sign(np.asarray(qd, float))}
+        qd, qdd = np.asarray(qd, float), np.asarray(qdd, float)
         out = np.zeros((self.robot.dof, sum(len(b.fields) for b in self.joints)))
         j = 0
         for block in self.joints:
             for name in block.fields:
-                out[block.index, j] = column[name][block.index]
+                out[block.index, j] = joint_column(name, qd[block.index], qdd[block.index], np.sign)
                 j += 1
         return out
 
@@ -293,6 +301,6 @@ def with_inertial_symbols(robot: Robot) -> Robot:
 
 
 __all__ = ["JOINT_PARAMETERS", "PARAMETERS", "TENSOR_ENTRIES", "BodySymbols", "InertialParameters", "ParameterBlock",
-           "carries_inertial_symbols", "inertial_parameters", "joint_blocks", "joint_parameter_name", "joint_symbol",
-           "massless", "parameter_bodies", "parameter_latex", "parameter_name", "standard_parameters",
+           "carries_inertial_symbols", "inertial_parameters", "joint_blocks", "joint_column", "joint_parameter_name",
+           "joint_symbol", "massless", "parameter_bodies", "parameter_latex", "parameter_name", "standard_parameters",
            "with_inertial_symbols"]

@@ -102,7 +102,14 @@ from eombench.methods.steps import (
     unique,
     vector,
 )
-from eombench.robots.inertial import PARAMETERS, TENSOR_ENTRIES, joint_blocks, parameter_bodies, standard_parameters
+from eombench.robots.inertial import (
+    PARAMETERS,
+    TENSOR_ENTRIES,
+    joint_blocks,
+    joint_column,
+    parameter_bodies,
+    standard_parameters,
+)
 from eombench.robots.model import Robot
 
 
@@ -384,15 +391,13 @@ class Method(FormationMethod):
                 for gamma, drive in climbed(bodies, i, f, n).items():
                     if drive is not None:
                         Y[gamma][len(PARAMETERS) * block + k] = drive
-        own = {"armature": lambda g: x.qdd[g], "damping": lambda g: x.qd[g],
-               "friction": lambda g: backend.sign(x.qd[g])}
         for joint in joint_blocks(robot):
+            k = joint.index
             for name in joint.fields:
-                column = [backend.zero] * nq
-                column[joint.index] = own[name](joint.index)
+                own = joint_column(name, x.qd[k], x.qdd[k], backend.sign)
                 for gamma in range(nq):
-                    Y[gamma].append(column[gamma])
-                parameters.append(backend.constant(getattr(robot.joints[joint.index], name)))
+                    Y[gamma].append(own if gamma == k else backend.zero)
+                parameters.append(backend.constant(getattr(robot.joints[k], name)))
         f, n = [None] * nq, [None] * nq                          # (10.40) the cuts' reactions, as in the mhg route
         external = self._external_loads(robot, backend, bodies, x, f, n)
         inward(bodies, f, n)
