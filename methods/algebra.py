@@ -422,6 +422,48 @@ def mat(backend: Backend, m) -> Mat:
     return Mat((backend.constant(a) for a in row) for row in m)
 
 
+def numbers_times(A, v) -> tuple:
+    """``A v`` of a model matrix and vector (numbers, exact rationals or parameters), in the model's own arithmetic,
+    the zeros left out (the same sum ``mat(A) @ vec(v)`` forms)."""
+    return tuple(_number_sum([a * x for a, x in zip(row, v) if a != 0 and x != 0]) for row in A)
+
+
+def _number_sum(terms: list):
+    """``t_1 + t_2 + …`` left to right, ``0`` for no term."""
+    if not terms:
+        return 0
+    total = terms[0]
+    for t in terms[1:]:
+        total = total + t
+    return total
+
+
+def placed(backend: Backend, A, B: Mat) -> Mat:
+    """``A B`` of a model matrix ``A`` (numbers, tuple of tuples) and a backend :class:`Mat` ``B``: the expressions
+    of ``mat(backend, A) @ B``, with ``A``'s zeros, ones and minus ones folded in Python — a joint's fixed rotation
+    that is the identity or a quarter turn (a signed permutation) costs no backend operation but the signs."""
+    if all(A[r][k] == (1 if r == k else 0) for r in range(3) for k in range(3)):
+        return B
+    rows, zb, ob = B.rows, B.z, B.o
+    zero = backend.zero
+    out = []
+    for r in range(3):
+        row = []
+        for c in range(3):
+            total = None
+            for k in range(3):
+                a = A[r][k]
+                bit = 1 << (3 * k + c)
+                if a == 0 or zb & bit:
+                    continue
+                b = rows[k][c]
+                term = backend.constant(a) if ob & bit else b if a == 1 else -b if a == -1 else backend.constant(a) * b
+                total = term if total is None else total + term
+            row.append(zero if total is None else total)
+        out.append(row)
+    return Mat(out)
+
+
 def axis_rotation(backend: Backend, axis: Vec, c: Scalar, s: Scalar) -> Mat:
     """Rotation by the angle with cosine ``c`` and sine ``s`` about the unit ``axis``
     (Rodrigues: ``R = c I + s [e]× + (1 − c) e eᵀ``).

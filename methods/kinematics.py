@@ -18,9 +18,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from functools import cached_property
 
-from eombench.methods.algebra import Backend, Mat, Vec, axis_rotation, mat, vec
+from eombench.methods.algebra import Backend, Mat, Vec, axis_rotation, mat, numbers_times, placed, vec
 from eombench.robots.constraints import JointCoupling, Weld, vee_skew
-from eombench.robots.model import IDENTITY3, ZERO3, Robot
+from eombench.robots.model import IDENTITY3, ZERO3, Joint, Link, Robot
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,8 @@ class BodyFrame:
     """Body ``i`` of the chain, its geometry and inertia.
 
     Local quantities (``R_local``, ``p_local``, ``axis_local``, ``com_local``,
-    ``inertia_local``) are in the body's own frame or its parent's, formed with the frame; the world
+    ``inertia_local``) are in the body's own frame or its parent's, the placement formed with the frame, the body's
+    constants (``mass``, ``com_local``, ``inertia_local``) as backend scalars when first asked for; the world
     quantities (``R``, ``position``, ``origin``, ``axis``, ``com``, ``inertia``) are formed when a method first
     asks for them (and once): a recursion in body axes (Newton–Euler, the composite bodies) never builds the
     world rotations and the world inertias ``R J Rᵀ``, the longest expressions of the kinematics.
@@ -59,16 +60,36 @@ class BodyFrame:
     index: int
     parent: int | None
     revolute: bool
-    mass: object
     # local: placement of body i in its parent, and its own constants
     R_local: Mat          # body frame -> parent frame
     p_local: Vec          # body frame origin, in parent coordinates
     axis_local: Vec       # joint axis in the body frame
-    com_local: Vec        # C_i in the body frame
-    inertia_local: Mat    # J_Ci in the body frame
     joint_origin: Vec     # the joint frame's origin in the parent frame (before motion)
-    joint_axis: Vec       # the joint axis in the parent frame (fixed there)
+    joint: Joint = field(repr=False, compare=False)   # its fixed origin in the parent (model numbers)
+    link: Link = field(repr=False, compare=False)
+    backend: Backend = field(repr=False, compare=False)
     parent_frame: BodyFrame | None = field(default=None, repr=False, compare=False)
+
+    # the body's own constants, made when a method first asks (the composite bodies fold them in Python first)
+    @cached_property
+    def mass(self):
+        """``m_i``."""
+        return self.backend.constant(self.link.mass)
+
+    @cached_property
+    def com_local(self) -> Vec:
+        """``C_i`` in the body frame."""
+        return vec(self.backend, self.link.com)
+
+    @cached_property
+    def inertia_local(self) -> Mat:
+        """``J_Ci`` in the body frame."""
+        return mat(self.backend, self.link.inertia)
+
+    @cached_property
+    def joint_axis(self) -> Vec:
+        """The joint axis in the parent frame (fixed there): ``R0 e``, folded in the model's numbers."""
+        return vec(self.backend, numbers_times(self.joint.origin_rotation, self.joint.axis))
 
     # world
     @cached_property
@@ -115,18 +136,17 @@ def forward_kinematics(robot: Robot, backend: Backend, q: list) -> list[BodyFram
     for i, joint in enumerate(robot.joints):
         link = robot.links[joint.child]
         parent = robot.parent_body(i)
-        R0, p0 = mat(backend, joint.origin_rotation), vec(backend, joint.origin_xyz)
+        R0, p0 = joint.origin_rotation, vec(backend, joint.origin_xyz)
         axis_local = vec(backend, joint.axis)
-        if joint.is_revolute:
-            R_local = R0 @ axis_rotation(backend, axis_local, backend.cos(q[i]), backend.sin(q[i]))
+        if joint.is_revolute:       # R0 (numbers) times the turn: a quarter turn of the file costs only signs
+            R_local = placed(backend, R0, axis_rotation(backend, axis_local, backend.cos(q[i]), backend.sin(q[i])))
             p_local = p0
         else:
-            R_local = R0
-            p_local = p0 + (R0 @ axis_local) * q[i]
+            R_local = mat(backend, R0)
+            p_local = p0 + vec(backend, numbers_times(R0, joint.axis)) * q[i]
         frames.append(BodyFrame(
-            index=i, parent=parent, revolute=joint.is_revolute, mass=backend.constant(link.mass),
-            R_local=R_local, p_local=p_local, axis_local=axis_local, com_local=vec(backend, link.com),
-            inertia_local=mat(backend, link.inertia), joint_origin=p0, joint_axis=R0 @ axis_local,
+            index=i, parent=parent, revolute=joint.is_revolute, R_local=R_local, p_local=p_local,
+            axis_local=axis_local, joint_origin=p0, joint=joint, link=link, backend=backend,
             parent_frame=None if parent is None else frames[parent]))
     return frames
 

@@ -247,9 +247,9 @@ def _without_moment_arm(s, joint, n, f):
 
 def _without_parallel_axes(s, inertia, joint):
     """The child's inertia rotated into the parent's frame but not moved to its origin."""
-    RI = crba.Mat(s.apply_T(inertia.rotational, row) for row in joint.R.rows)
+    RI = tuple(s.apply_T(inertia.rotational, row) for row in joint.R)
     return crba.Inertia(inertia.mass, s.apply(joint.R, inertia.first_moment),
-                        crba.symmetric(lambda k, l: s.dot(RI.rows[k], joint.R.rows[l])))
+                        crba.symmetric(lambda k, l: s.dot(RI[k], joint.R[l])))
 
 
 @pytest.mark.parametrize("defect, wrong", [("to_parent", _without_moment_arm), ("in_parent", _without_parallel_axes)])

@@ -126,7 +126,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from eombench.methods.algebra import Backend, Mat, Vec, unmarked, unmarked_mat
+from eombench.methods.algebra import Backend, Mat, Vec
 from eombench.methods.base import MHG, FormationMethod, Formed, Intermediates
 from eombench.methods.kinematics import (
     BodyFrame,
@@ -164,34 +164,52 @@ class Sparse:
     without sympy's ``0 · (long expression)``, which it folds only after querying the
     long expression's assumptions.  :meth:`out` turns a structural zero back into the
     backend's zero.
+
+    Vectors are plain 3-tuples and 3×3 matrices three row tuples (``A[k][l]``), and the operations on them are
+    written out: a formation makes thousands of them, and the Python around each backend call was as much time as
+    the backend's own work (the iiwa's ``M, h, g`` on SymEngine: 1,560 backend operations).  The model's numbers are
+    folded in Python before they become backend constants (:func:`own_inertia`).
     """
 
     def __init__(self, backend: Backend):
         self.backend = backend
-        self.zero_vec = unmarked((None, None, None))
+        self.zero_vec = (None, None, None)
         self._float_zero = backend.constant(0.0)
+        self._zero = backend.zero
         self.one = backend.constant(1)
+        self.half, self.two = self.one / 2, backend.constant(2)
 
     # -- in and out -------------------------------------------------------------------
     def scalar(self, x):
         """``None`` for a zero: the backend's zero, or the float ``0.0`` of a numeric model (which sympy and
         SymEngine keep as a number of its own that does not equal ``0``)."""
+        if x is self._zero:
+            return None
+        if x is self.one:
+            return x
         return None if self.backend.is_zero(x) or (x == self._float_zero) is True else x
 
-    def vec(self, v: Vec) -> Vec:
-        return unmarked(tuple(self.scalar(e) for e in v.x))
+    def number(self, x):
+        """A model number (folded in Python, :func:`own_inertia`) as a backend scalar, ``None`` for zero."""
+        return None if x == 0 else self.backend.constant(x)
 
-    def mat(self, A: Mat) -> Mat:
-        return unmarked_mat(tuple(tuple(self.scalar(e) for e in row) for row in A.rows))
+    def vec(self, v) -> tuple:
+        scalar = self.scalar
+        a, b, c = v
+        return scalar(a), scalar(b), scalar(c)
+
+    def mat(self, A: Mat) -> tuple:
+        return tuple(self.vec(row) for row in A.rows)
 
     def out(self, x):
-        return self.backend.zero if x is None else x
+        return self._zero if x is None else x
 
-    def out_vec(self, v: Vec) -> Vec:
-        return Vec(self.out(e) for e in v)
+    def out_vec(self, v) -> Vec:
+        z = self._zero
+        return Vec(z if e is None else e for e in v)
 
-    def out_mat(self, A: Mat) -> Mat:
-        return Mat((self.out(e) for e in row) for row in A.rows)
+    def out_mat(self, A) -> Mat:
+        return Mat(self.out_vec(row) for row in A)
 
     # -- scalars ----------------------------------------------------------------------
     def mul(self, x, y):
@@ -215,72 +233,102 @@ class Sparse:
             return x
         return -y if x is None else x - y
 
-    # -- 3-vectors and 3×3 matrices (written out: a formation makes thousands of these) -----------------------------
+    # -- 3-vectors and 3×3 matrices ------------------------------------------------------------------------------
     def dot(self, u, v):
-        """``u·v`` of two :class:`Vec` (or 3-tuples)."""
-        total, one = None, self.one
-        for a, c in zip(u.x if isinstance(u, Vec) else u, v.x if isinstance(v, Vec) else v):
-            if a is not None and c is not None:
-                t = c if a is one else a if c is one else a * c
-                total = t if total is None else total + t
+        """``u·v`` of two 3-tuples."""
+        one = self.one
+        a0, a1, a2 = u
+        b0, b1, b2 = v
+        total = None
+        if a0 is not None and b0 is not None:
+            total = b0 if a0 is one else a0 if b0 is one else a0 * b0
+        if a1 is not None and b1 is not None:
+            t = b1 if a1 is one else a1 if b1 is one else a1 * b1
+            total = t if total is None else total + t
+        if a2 is not None and b2 is not None:
+            t = b2 if a2 is one else a2 if b2 is one else a2 * b2
+            total = t if total is None else total + t
         return total
 
-    def scale(self, v: Vec, s) -> Vec:
+    def scale(self, v, s) -> tuple:
         if s is None:
             return self.zero_vec
         one = self.one
-        return unmarked(tuple(None if a is None else s if a is one else a if s is one else a * s for a in v.x))
+        a0, a1, a2 = v
+        if s is one:
+            return v
+        return (None if a0 is None else s if a0 is one else a0 * s, None if a1 is None else s if a1 is one else a1 * s,
+                None if a2 is None else s if a2 is one else a2 * s)
 
-    def plus(self, *vs: Vec) -> Vec:
+    @staticmethod
+    def plus(*vs) -> tuple:
+        """The sum of 3-tuples."""
+        if len(vs) == 2:
+            (a0, a1, a2), (b0, b1, b2) = vs
+            return (b0 if a0 is None else a0 if b0 is None else a0 + b0,
+                    b1 if a1 is None else a1 if b1 is None else a1 + b1,
+                    b2 if a2 is None else a2 if b2 is None else a2 + b2)
         out = []
-        for parts in zip(*(v.x for v in vs)):
+        for parts in zip(*vs):
             total = None
             for t in parts:
                 if t is not None:
                     total = t if total is None else total + t
             out.append(total)
-        return unmarked(tuple(out))
+        return tuple(out)
 
-    def minus(self, u: Vec, v: Vec) -> Vec:
-        sub = self.sub
-        a, b = u.x, v.x
-        return unmarked((sub(a[0], b[0]), sub(a[1], b[1]), sub(a[2], b[2])))
+    @staticmethod
+    def minus(u, v) -> tuple:
+        a0, a1, a2 = u
+        b0, b1, b2 = v
+        return (a0 if b0 is None else -b0 if a0 is None else a0 - b0,
+                a1 if b1 is None else -b1 if a1 is None else a1 - b1,
+                a2 if b2 is None else -b2 if a2 is None else a2 - b2)
 
-    def neg(self, v: Vec) -> Vec:
-        return unmarked(tuple(None if a is None else -a for a in v.x))
+    @staticmethod
+    def neg(v) -> tuple:
+        return tuple(None if a is None else -a for a in v)
 
-    def cross(self, u: Vec, v: Vec) -> Vec:
-        m, s = self.mul, self.sub
-        a, b = u.x if isinstance(u, Vec) else u, v.x if isinstance(v, Vec) else v
-        return unmarked((s(m(a[1], b[2]), m(a[2], b[1])), s(m(a[2], b[0]), m(a[0], b[2])),
-                         s(m(a[0], b[1]), m(a[1], b[0]))))
+    def cross(self, u, v) -> tuple:
+        one = self.one
+        a0, a1, a2 = u
+        b0, b1, b2 = v
+        out = []
+        for x, y, z, w in ((a1, b2, a2, b1), (a2, b0, a0, b2), (a0, b1, a1, b0)):   # x y − z w
+            p = None if x is None or y is None else y if x is one else x if y is one else x * y
+            m = None if z is None or w is None else w if z is one else z if w is one else z * w
+            out.append(p if m is None else -m if p is None else p - m)
+        return tuple(out)
 
-    def apply(self, A: Mat, v: Vec) -> Vec:
+    def apply(self, A, v) -> tuple:
         """``A v``."""
         dot = self.dot
-        return unmarked((dot(A.rows[0], v), dot(A.rows[1], v), dot(A.rows[2], v)))
+        r0, r1, r2 = A
+        return dot(r0, v), dot(r1, v), dot(r2, v)
 
-    def apply_T(self, A: Mat, v: Vec) -> Vec:
+    def apply_T(self, A, v) -> tuple:
         """``Aᵀ v``."""
-        (a, b, c), (d, e, f), (g, h, i) = A.rows
+        (a, b, c), (d, e, f), (g, h, i) = A
         dot = self.dot
-        return unmarked((dot((a, d, g), v), dot((b, e, h), v), dot((c, f, i), v)))
+        return dot((a, d, g), v), dot((b, e, h), v), dot((c, f, i), v)
 
     @staticmethod
     def is_zero(*parts) -> bool:
-        """Every scalar of the given scalars, :class:`Vec` and :class:`Mat` is a structural zero."""
+        """Every scalar of the given scalars, 3-tuples and row tuples is a structural zero."""
         for part in parts:
-            scalars = part.x if isinstance(part, Vec) else \
-                [e for r in part.rows for e in r] if isinstance(part, Mat) else [part]
-            if any(e is not None for e in scalars):
+            if type(part) is tuple:
+                for e in part:
+                    if e is not None and (type(e) is not tuple or not Sparse.is_zero(e)):
+                        return False
+            elif part is not None:
                 return False
         return True
 
 
-def symmetric(entry) -> Mat:
-    """The symmetric 3×3 matrix with ``entry(k, l)`` for ``k ≤ l``: each pair formed once."""
-    upper = {(k, l): entry(k, l) for k in range(3) for l in range(k, 3)}
-    return unmarked_mat(tuple(tuple(upper[min(k, l), max(k, l)] for l in range(3)) for k in range(3)))
+def symmetric(entry) -> tuple:
+    """The symmetric 3×3 matrix (row tuples) with ``entry(k, l)`` for ``k ≤ l``: each pair formed once."""
+    a, b, c, d, e, f = entry(0, 0), entry(0, 1), entry(0, 2), entry(1, 1), entry(1, 2), entry(2, 2)
+    return (a, b, c), (b, d, e), (c, e, f)
 
 
 @dataclass(frozen=True)
@@ -289,8 +337,8 @@ class Inertia:
     ``h = m c`` and rotational inertia ``Ī`` (symmetric; one expression per pair of entries)."""
 
     mass: object
-    first_moment: Vec
-    rotational: Mat
+    first_moment: tuple
+    rotational: tuple
 
     def is_zero(self) -> bool:
         return Sparse.is_zero(self.mass, self.first_moment, self.rotational)
@@ -304,9 +352,9 @@ class Placement:
     index: int
     parent: int | None
     revolute: bool
-    R: Mat
-    p: Vec
-    z: Vec
+    R: tuple
+    p: tuple
+    z: tuple
 
     @classmethod
     def of(cls, s: Sparse, b: BodyFrame) -> Placement:
@@ -314,41 +362,50 @@ class Placement:
 
 
 def body_inertia(s: Sparse, b: BodyFrame) -> Inertia:
-    """Body ``i``'s own inertia in its frame about its origin."""
-    return about_origin(s, s.scalar(b.mass), s.vec(b.com_local), s.mat(b.inertia_local))
+    """Body ``i``'s own inertia in its frame about its origin, :func:`about_origin` folded in the model's own
+    numbers (floats, exact rationals or parameters) before they become backend constants: ten constants per body
+    instead of some twenty backend operations on constants."""
+    link = b.link
+    m, c, J = link.mass, link.com, link.inertia
+    h = (m * c[0], m * c[1], m * c[2])
+    ch = c[0] * h[0] + c[1] * h[1] + c[2] * h[2]
+    number = s.number
+    return Inertia(number(m), (number(h[0]), number(h[1]), number(h[2])),
+                   symmetric(lambda k, l: number(J[k][l] + (ch if k == l else 0) - c[k] * h[l])))
 
 
-def about_origin(s: Sparse, m, c: Vec, J: Mat) -> Inertia:
+def about_origin(s: Sparse, m, c: tuple, J: tuple) -> Inertia:
     """The inertia of mass ``m`` at ``c`` with ``J_C`` about its centre, about the origin of ``c``'s frame: ``m``,
     ``h = m c``, ``Ī = J_C + m [c]ₓ[c]ₓᵀ = J_C + (c·h) 1 − c hᵀ``."""
     h = s.scale(c, m)
     ch = s.dot(c, h)
-    return Inertia(m, h, symmetric(lambda k, l: s.sub(s.add(J[k, l], ch if k == l else None), s.mul(c[k], h[l]))))
+    return Inertia(m, h, symmetric(lambda k, l: s.sub(s.add(J[k][l], ch if k == l else None), s.mul(c[k], h[l]))))
 
 
 def combined(s: Sparse, x: Inertia, y: Inertia) -> Inertia:
     """The inertia of two bodies joined rigidly (both in one frame, about one origin)."""
     I, J = x.rotational, y.rotational
-    return Inertia(s.add(x.mass, y.mass), s.plus(x.first_moment, y.first_moment),
-                   symmetric(lambda k, l: s.add(I[k, l], J[k, l])))
+    add = s.add
+    return Inertia(add(x.mass, y.mass), s.plus(x.first_moment, y.first_moment),
+                   symmetric(lambda k, l: add(I[k][l], J[k][l])))
 
 
 def in_parent(s: Sparse, inertia: Inertia, placement: Placement) -> Inertia:
     """The inertia seen from the parent's frame:
     ``Ī' = R Ī Rᵀ + 2 (p·u) 1 − (u pᵀ + p uᵀ)`` with ``u = R h + (m/2) p``, and ``h' = R h + m p``."""
     R, p, m, I = placement.R, placement.p, inertia.mass, inertia.rotational
-    RI = unmarked_mat(tuple(s.apply_T(I, row).x for row in R.rows))    # rows of R Ī (Ī symmetric)
-    rotated = symmetric(lambda k, l: s.dot(RI.rows[k], R.rows[l]))
-    half, two = s.backend.constant(1) / 2, s.backend.constant(2)
-    shift = s.scale(s.scale(p, half), m)                             # (m/2) p
+    RI = tuple(s.apply_T(I, row) for row in R)                      # rows of R Ī (Ī symmetric)
+    dot, mul, add, sub = s.dot, s.mul, s.add, s.sub
+    rotated = symmetric(lambda k, l: dot(RI[k], R[l]))
+    shift = s.scale(s.scale(p, s.half), m)                           # (m/2) p
     u = s.plus(s.apply(R, inertia.first_moment), shift)
-    pu2 = [s.mul(s.mul(two, p[k]), u[k]) for k in range(3)]          # 2 p_k u_k (2 p_k a constant, if p is)
+    pu2 = [mul(mul(s.two, p[k]), u[k]) for k in range(3)]            # 2 p_k u_k (2 p_k a constant, if p is)
 
     def entry(k, l):
         if k == l:                                                   # 2 (p·u) − 2 p_k u_k
-            j, o = (x for x in range(3) if x != k)
-            return s.add(rotated[k, k], pu2[j], pu2[o])
-        return s.sub(rotated[k, l], s.add(s.mul(u[k], p[l]), s.mul(p[k], u[l])))
+            j, o = (k + 1) % 3, (k + 2) % 3
+            return add(rotated[k][k], pu2[j], pu2[o])
+        return sub(rotated[k][l], add(mul(u[k], p[l]), mul(p[k], u[l])))
 
     return Inertia(m, s.plus(u, shift), symmetric(entry))
 
@@ -374,6 +431,27 @@ def along(s: Sparse, placement: Placement, n: Vec, f: Vec):
     return s.dot(placement.z, n if placement.revolute else f)
 
 
+class IntoBase:
+    """``S_bᵀ`` of a spatial force of body ``i`` moved into its parent ``b``, a body at the base, without the rest of
+    the move: ``z_b·(R n + p × R f) = (Rᵀ z_b)·n + (Rᵀ (z_b × p))·f`` (``b`` revolute) or ``(Rᵀ z_b)·f``
+    (prismatic).  Nothing climbs beyond ``b``, so of the moved force only its share of joint ``b`` is used; the two
+    vectors are formed once per body ``i`` (for a joint about a coordinate axis ``Rᵀ z_b`` is a row of ``R``, and
+    ``z_b × p`` is zero for a link along the axis: the share is then one component of ``n``, with no operation)."""
+
+    def __init__(self, s: Sparse, placements: list[Placement]):
+        self.s, self.placements, self._vectors = s, placements, {}
+
+    def __call__(self, j: Placement, n, f):
+        s, base = self.s, self.placements[j.parent]
+        vectors = self._vectors.get(j.index)
+        if vectors is None:
+            moment = s.apply_T(j.R, base.z)
+            vectors = self._vectors[j.index] = (moment, s.apply_T(j.R, s.cross(base.z, j.p))) if base.revolute \
+                else (None, moment)
+        u, w = vectors
+        return s.dot(w, f) if u is None else s.add(s.dot(u, n), s.dot(w, f))
+
+
 def composite_inertias(s: Sparse, placements: list[Placement], own: list[Inertia]) -> list[Inertia]:
     """``I^c_i = I_i + Σ_children X* I^c_k X``, accumulated inward in each parent's frame (children follow
     their parents in the robot's order); a massless subtree adds nothing."""
@@ -396,6 +474,7 @@ def metric_tensor(s: Sparse, placements: list[Placement], composite: list[Inerti
     nq = len(placements)
     a = [[None] * nq for _ in range(nq)]
     columns = []
+    into_base = IntoBase(s, placements)
     for alpha in placements:
         n, f = column(s, composite[alpha.index], alpha)
         columns.append((n, f))
@@ -407,9 +486,13 @@ def metric_tensor(s: Sparse, placements: list[Placement], composite: list[Inerti
             F = (s.plus(s.apply(R, n), s.cross(s.vec(bodies[alpha.index].position), f_w)), f_w)
         j = alpha
         while j.parent is not None and not s.is_zero(n, f):         # a massless subtree couples to nothing
+            up = placements[j.parent]
+            if world is None and up.parent is None:                 # into a body at the base: its share alone
+                a[alpha.index][up.index] = a[up.index][alpha.index] = into_base(j, n, f)
+                break
             if world is None:
                 n, f = to_parent(s, j, n, f)
-            j = placements[j.parent]
+            j = up
             a[alpha.index][j.index] = a[j.index][alpha.index] = \
                 along(s, j, n, f) if world is None else power(s, axes[j.index], F)
     return a, columns
@@ -453,11 +536,22 @@ def gravity_forces(s: Sparse, placements: list[Placement], composite: list[Inert
     return Q, g_body
 
 
-def bias_forces(s: Sparse, placements: list[Placement], own: list[Inertia], qd: list, base_acceleration: Vec,
-                external: list[tuple[int, Vec, Vec]]) -> tuple[list, dict]:
-    """Newton–Euler at ``q̈ = 0`` in body axes, about each body's origin, with the base's acceleration
-    ``v̇_0`` (``−g``: ``C(q, q̇) q̇ + g(q)``; a structural zero: ``h = C(q, q̇) q̇`` alone) and the external loads
-    ``(i, f^e, n^e)`` (``− λ_ν ∂f^ν/∂q^γ``)."""
+def body_centre(s: Sparse, b: BodyFrame) -> tuple:
+    """Body ``i``'s ``m``, ``c`` and ``J_C`` in its axes (structural zeros ``None``), for the bias pass."""
+    link, number = b.link, s.number
+    J = link.inertia
+    return (number(link.mass), tuple(number(x) for x in link.com),
+            symmetric(lambda k, l: number(J[k][l])))
+
+
+def bias_forces(s: Sparse, placements: list[Placement], centres: list[tuple], qd: list, base_acceleration: Vec,
+                external: list[tuple[int, Vec, Vec]]) -> tuple[list, object]:
+    """Newton–Euler at ``q̈ = 0`` in body axes, with the base's acceleration ``v̇_0`` (``−g``:
+    ``C(q, q̇) q̇ + g(q)``; a structural zero: ``h = C(q, q̇) q̇`` alone) and the external loads
+    ``(i, f^e, n^e)`` (``− λ_ν ∂f^ν/∂q^γ``).  Each body's force and moment about its origin from its centre of
+    mass, ``f = m (v̇ + ω̇ × c + ω × (ω × c))``, ``n = J_C ω̇ + ω × J_C ω + c × f`` (``centres``: ``m``, ``c``,
+    ``J_C``): a URDF's ``J_C`` is mostly diagonal where ``Ī`` about the origin is full (iiwa: 742 backend
+    operations in this pass with ``Ī``, fewer with ``J_C``)."""
     omega, omega_dot, v_dot, f, n = [], [], [], [], []
     for j in placements:                                           # outward: ω_i, ω̇_i, v̇_i of the body origin
         i, R, p, z = j.index, j.R, j.p, j.z
@@ -475,25 +569,48 @@ def bias_forces(s: Sparse, placements: list[Placement], own: list[Inertia], qd: 
         omega.append(w)
         omega_dot.append(wd)
         v_dot.append(vd)
-        m, h, I = own[i].mass, own[i].first_moment, own[i].rotational      # the force and moment of that motion
-        f.append(s.plus(s.scale(vd, m), s.cross(wd, h), s.cross(w, s.cross(w, h))))
-        n.append(s.plus(s.apply(I, wd), s.cross(w, s.apply(I, w)), s.cross(h, vd)))
+        m, c, J = centres[i]                                         # the force and moment of that motion
+        f.append(s.scale(s.plus(vd, s.cross(wd, c), s.cross(w, s.cross(w, c))), m))
+        n.append(s.plus(s.apply(J, wd), s.cross(w, s.apply(J, w)), s.cross(c, f[-1])))
     body = {"omega(i)": omega, "omega_dot(i)": omega_dot, "v_dot(i)": v_dot, "f_body(i)": list(f),
             "n_body(i)": list(n)}
     for i, f_e, n_e in external:                                   # (10.40) the cuts' reactions
         f[i], n[i] = s.minus(f[i], f_e), s.minus(n[i], n_e)
-    joint = joint_forces(s, placements, f, n)
-    return joint, {**body, "f(i)": f, "n(i)": n}
+    joint, finish = joint_forces(s, placements, f, n)
+
+    def inward() -> dict:                                          # f, n after the inward pass, when read
+        finish()
+        return {**body, "f(i)": f, "n(i)": n}
+
+    return joint, inward
 
 
-def joint_forces(s: Sparse, placements: list[Placement], f: list, n: list) -> list:
-    """The inward pass in place, ``f_p += R f``, ``n_p += R n + p × R f``, and each joint's share ``Sᵀ (n, f)``."""
+def joint_forces(s: Sparse, placements: list[Placement], f: list, n: list) -> tuple[list, object]:
+    """The inward pass in place, ``f_p += R f``, ``n_p += R n + p × R f``, and each joint's share ``Sᵀ (n, f)``.
+    Into a body at the base only its joint's share is formed (:class:`IntoBase`); ``finish()`` completes that
+    body's ``f`` and ``n`` in place, for whoever reads them (the teaching pages)."""
+    into_base, at_base = IntoBase(s, placements), []
     for j in reversed(placements):
-        if j.parent is not None:
-            n_parent, f_parent = to_parent(s, j, n[j.index], f[j.index])
-            f[j.parent] = s.plus(f[j.parent], f_parent)
-            n[j.parent] = s.plus(n[j.parent], n_parent)
-    return [along(s, j, n[j.index], f[j.index]) for j in placements]
+        if j.parent is None:
+            continue
+        if placements[j.parent].parent is None:
+            at_base.append((j, n[j.index], f[j.index]))
+            continue
+        n_parent, f_parent = to_parent(s, j, n[j.index], f[j.index])
+        f[j.parent] = s.plus(f[j.parent], f_parent)
+        n[j.parent] = s.plus(n[j.parent], n_parent)
+    shares = [along(s, j, n[j.index], f[j.index]) for j in placements]
+    for j, n_j, f_j in at_base:
+        shares[j.parent] = s.add(shares[j.parent], into_base(j, n_j, f_j))
+
+    def finish():                   # later than the formation: in its engine settings again (sympy's distribute)
+        with s.backend.formation_context():
+            for j, n_j, f_j in at_base:
+                n_parent, f_parent = to_parent(s, j, n_j, f_j)
+                f[j.parent], n[j.parent] = s.plus(f[j.parent], f_parent), s.plus(n[j.parent], n_parent)
+        at_base.clear()
+
+    return shares, finish
 
 
 def reaction_forces(s: Sparse, placements: list[Placement], external: list[tuple[int, Vec, Vec]]) -> list:
@@ -502,7 +619,7 @@ def reaction_forces(s: Sparse, placements: list[Placement], external: list[tuple
     f, n = [s.zero_vec] * len(placements), [s.zero_vec] * len(placements)
     for i, f_e, n_e in external:
         f[i], n[i] = s.plus(f[i], f_e), s.plus(n[i], n_e)
-    return joint_forces(s, placements, f, n) if external else [None] * len(placements)
+    return joint_forces(s, placements, f, n)[0] if external else [None] * len(placements)
 
 
 # -- the Coriolis matrix: spatial vectors in world axes about the world origin ------------------------------------
@@ -554,11 +671,11 @@ def coriolis_matrix(s: Sparse, bodies: list[BodyFrame], S: list, qd: list) -> li
         h = own[-1].first_moment
         c_dot = s.plus(v_o, s.cross(w, c))                              # the centre's velocity
         h_dot = s.scale(c_dot, m)
-        wJ = unmarked_mat(tuple(s.cross(w, (J[0, l], J[1, l], J[2, l])).x for l in range(3)))  # ω × column l of J_C
+        wJ = tuple(s.cross(w, (J[0][l], J[1][l], J[2][l])) for l in range(3))   # ω × column l of J_C
         ch2 = s.mul(two, s.dot(c_dot, h))                                     # 2 ċ·h
         # Ī̇ = [ω]ₓJ − J[ω]ₓ + 2(ċ·h)1 − ċhᵀ − hċᵀ
         rate.append(Inertia(None, h_dot, symmetric(lambda k, l: s.sub(
-            s.add(wJ[l, k], wJ[k, l], ch2 if k == l else None), s.add(s.mul(c_dot[k], h[l]), s.mul(h[k], c_dot[l]))))))
+            s.add(wJ[l][k], wJ[k][l], ch2 if k == l else None), s.add(s.mul(c_dot[k], h[l]), s.mul(h[k], c_dot[l]))))))
         momentum.append((s.plus(s.apply(J, w), s.cross(c, h_dot)), h_dot))  # (J ω + c × m ċ, m ċ)
     composite, composite_rate, composite_momentum = list(own), list(rate), list(momentum)
     for b in reversed(bodies):                         # inward: the subtree sums, in world axes
@@ -623,6 +740,7 @@ class Method(FormationMethod):
         g = s.vec(gravity(robot, backend))
 
         own = [body_inertia(s, b) for b in bodies]
+        centres = [body_centre(s, b) for b in bodies]
         composite = composite_inertias(s, placements, own)
         world = path_lengths(placements) > WORLD_AXES_DEPTH * nq
         axes = world_axes(s, bodies) if world else None
@@ -633,12 +751,12 @@ class Method(FormationMethod):
         Q, g_body = gravity_forces(s, placements, composite, g)              # (10.10)
         external = external_loads(s, robot, backend, bodies, x)              # (10.40)
         if own_mhg:
-            h, passes = bias_forces(s, placements, own, x.qd, s.zero_vec, [])       # C q̇
+            h, passes = bias_forces(s, placements, centres, x.qd, s.zero_vec, [])   # C q̇
             h = [s.add(h[k], friction.get(k)) for k in range(nq)]                   # + D: the joints' friction
             reaction = reaction_forces(s, placements, external)                    # λ_ν ∂f^ν/∂q^γ
             bias = [s.sub(s.sub(h[k], Q[k]), reaction[k]) for k in range(nq)]       # C q̇ + D + g − λ ∂f/∂q
         else:
-            bias, passes = bias_forces(s, placements, own, x.qd, s.neg(g), external)   # C q̇ + g (− λ ∂f/∂q)
+            bias, passes = bias_forces(s, placements, centres, x.qd, s.neg(g), external)   # C q̇ + g (− λ ∂f/∂q)
             bias = [s.add(bias[k], friction.get(k)) for k in range(nq)]                # + D
 
         # (10.9) E_γ = Σ_α a_αγ q̈^α + C q̇ + g − τ_γ; of M, h, g alone the harness writes it (mhg_residuals)
@@ -653,7 +771,7 @@ class Method(FormationMethod):
             out = {"I(i)": inertias(own), "I^c(i)": inertias(composite),
                    "I^c S(i)": [(s.out_vec(n), s.out_vec(f)) for n, f in columns],
                    "g(i)": [s.out_vec(v) for v in g_body],
-                   **{name: [s.out_vec(v) for v in vs] for name, vs in passes.items()},
+                   **{name: [s.out_vec(v) for v in vs] for name, vs in passes().items()},
                    "bias": [s.out(e) for e in bias], "a in world axes": world,
                    **joint_dynamics_intermediates(rotors, friction)}
             if external:
