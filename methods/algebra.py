@@ -309,16 +309,22 @@ class Mat:
     """A 3×3 matrix of backend scalars, row-major: ``A @ v``, ``A @ B``, ``A.T`` (written out entry by entry; zeros
     and ones marked as in :class:`Vec`, bit ``3 r + k`` for entry ``(r, k)``)."""
 
-    __slots__ = ("rows", "z", "o")
+    __slots__ = ("rows", "z", "o", "_T")
 
     def __init__(self, rows: Iterable[Iterable[Scalar]]):
         self.rows = tuple(tuple(r) for r in rows)
         self.z, self.o = _masks(e for r in self.rows for e in r)
+        self._T = None
 
     @property
     def T(self) -> Mat:
-        (a, b, c), (d, e, f), (g, h, i) = self.rows
-        return _mat(((a, d, g), (b, e, h), (c, f, i)), _transposed(self.z), _transposed(self.o))
+        """The transpose (made once: a recursion asks ``Rᵀ`` of each placement several times)."""
+        t = self._T
+        if t is None:
+            (a, b, c), (d, e, f), (g, h, i) = self.rows
+            t = self._T = _mat(((a, d, g), (b, e, h), (c, f, i)), _transposed(self.z), _transposed(self.o))
+            t._T = self
+        return t
 
     def __matmul__(self, other):
         rows, zr, orr = self.rows, self.z, self.o
@@ -330,11 +336,23 @@ class Mat:
                 return _vec((a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z))
             zero = _zero_of(rows, zr, v, zv)
             out, zo, oo = [], 0, 0
-            for r in range(3):
-                entry, one = _row_times(rows[r], (zr >> 3 * r) & 7, (orr >> 3 * r) & 7, v, zv, ov, zero)
-                out.append(entry)
-                zo |= (entry is zero) << r
-                oo |= one << r
+            for r in range(3):                              # _row_times, written out: the commonest product
+                row, skip, ones = rows[r], ((zr >> 3 * r) | zv) & 7, (orr >> 3 * r) & 7
+                total, terms, unit = None, 0, 0
+                for k in range(3):
+                    if skip >> k & 1:
+                        continue
+                    x, y = row[k], v[k]
+                    t = y if ones >> k & 1 else x if ov >> k & 1 else x * y
+                    total = t if total is None else total + t
+                    terms += 1
+                    unit = ones >> k & ov >> k & 1
+                if total is None:
+                    out.append(zero)
+                    zo |= 1 << r
+                else:
+                    out.append(total)
+                    oo |= (terms == 1 and unit) << r
             return _vec(tuple(out), zo, oo)
         cols = tuple(zip(*other.rows))
         zc, oc = _transposed(other.z), _transposed(other.o)
@@ -408,7 +426,7 @@ def unmarked_mat(rows: tuple) -> Mat:
 def _mat(rows: tuple, z: int = 0, o: int = 0) -> Mat:
     """A :class:`Mat` of three 3-tuples made here, with its masks (not checked again)."""
     m = object.__new__(Mat)
-    m.rows, m.z, m.o = rows, z, o
+    m.rows, m.z, m.o, m._T = rows, z, o, None
     return m
 
 

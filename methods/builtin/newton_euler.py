@@ -79,7 +79,7 @@ R. Featherstone, *Rigid Body Dynamics Algorithms*, Springer 2008, §5.3.
 from __future__ import annotations
 
 from eombench.methods.algebra import Backend, Vec, mat, vec
-from eombench.methods.base import MHG, FormationMethod, Formed, Regressor
+from eombench.methods.base import MHG, FormationMethod, Formed, Intermediates, Regressor
 from eombench.methods.kinematics import (
     BodyFrame,
     coordinates,
@@ -89,6 +89,7 @@ from eombench.methods.kinematics import (
     joint_friction,
     rotor_inertias,
 )
+from eombench.methods.sparse import Placement, Sparse, body_centre
 from eombench.methods.steps import (
     Quantity,
     Step,
@@ -113,31 +114,33 @@ from eombench.robots.inertial import (
 from eombench.robots.model import Robot
 
 
-def outward(bodies: list[BodyFrame], qd: list, qdd: list, base_acceleration: Vec, zero: Vec) -> tuple[list, ...]:
+def outward(s: Sparse, placements: list[Placement], centres: list[tuple], qd: list, qdd: list,
+            base_acceleration: tuple) -> tuple[list, ...]:
     """The outward pass: ``ω_i``, ``ω̇_i``, ``v̇_i`` (body axes), then ``F_i = m_i v̇_Ci`` and
-    ``N_i = J_Ci ω̇_i + ω_i × J_Ci ω_i``."""
+    ``N_i = J_Ci ω̇_i + ω_i × J_Ci ω_i`` — in :mod:`~eombench.methods.sparse` arithmetic, the hot path of the
+    inverse dynamics (structural zeros ``None``; ``centres``: each body's ``m``, ``c``, ``J_C``)."""
     omega, omega_dot, v_dot, force, moment = [], [], [], [], []
-    for b in bodies:
-        i = b.index
-        R, p, z = b.R_local, b.p_local, b.axis_local
-        w_p, wd_p, vd_p = (zero, zero, base_acceleration) if b.parent is None else \
-            (omega[b.parent], omega_dot[b.parent], v_dot[b.parent])
-        w_in = R.T @ w_p                                   # parent's ω in body axes
-        vd = R.T @ (vd_p + wd_p.cross(p) + w_p.cross(w_p.cross(p)))
-        if b.revolute:
-            w = w_in + z * qd[i]
-            wd = R.T @ wd_p + w_in.cross(z) * qd[i] + z * qdd[i]
+    plus, cross, scale, down, apply = s.plus, s.cross, s.scale, s.apply_T, s.apply
+    for j in placements:
+        i, R, p, z = j.index, j.R, j.p, j.z
+        w_p, wd_p, vd_p = (s.zero_vec, s.zero_vec, base_acceleration) if j.parent is None else \
+            (omega[j.parent], omega_dot[j.parent], v_dot[j.parent])
+        w_in = down(R, w_p)                                  # parent's ω in body axes, Rᵀ ω_p
+        vd = down(R, plus(vd_p, cross(wd_p, p), cross(w_p, cross(w_p, p))))
+        if j.revolute:
+            w = plus(w_in, scale(z, qd[i]))
+            wd = plus(down(R, wd_p), scale(cross(w_in, z), qd[i]), scale(z, qdd[i]))
         else:
             w = w_in
-            wd = R.T @ wd_p
-            vd = vd + w.cross(z) * (2 * qd[i]) + z * qdd[i]
-        c = b.com_local
-        vd_c = vd + wd.cross(c) + w.cross(w.cross(c))     # acceleration of C_i
+            wd = down(R, wd_p)
+            vd = plus(vd, scale(cross(w, z), 2 * qd[i]), scale(z, qdd[i]))
+        m, c, J = centres[i]
+        vd_c = plus(vd, cross(wd, c), cross(w, cross(w, c)))   # acceleration of C_i
         omega.append(w)
         omega_dot.append(wd)
         v_dot.append(vd)
-        force.append(vd_c * b.mass)                       # F_i = m_i v̇_Ci
-        moment.append(b.inertia_local @ wd + w.cross(b.inertia_local @ w))   # N_i
+        force.append(scale(vd_c, m))                         # F_i = m_i v̇_Ci
+        moment.append(plus(apply(J, wd), cross(w, apply(J, w))))   # N_i
     return omega, omega_dot, v_dot, force, moment
 
 
@@ -299,21 +302,26 @@ class Method(FormationMethod):
     def _form(self, robot: Robot, backend: Backend) -> Formed:
         x = coordinates(backend, robot.dof, robot.constraint_rows)
         bodies = forward_kinematics(robot, backend, x.q)
-        zero = Vec((backend.zero,) * 3)
+        s = Sparse(backend)
+        placements = [Placement.of(s, b) for b in bodies]
+        centres = [body_centre(s, b) for b in bodies]
 
         # Outward pass: ω_i, ω̇_i, v̇_i, v̇_Ci, then F_i and N_i; gravity as v̇_0 = −g.
-        omega, omega_dot, v_dot, force, moment = outward(bodies, x.qd, x.qdd, -gravity(robot, backend), zero)
+        omega, omega_dot, v_dot, force, moment = outward(s, placements, centres, x.qd, x.qdd,
+                                                         s.neg(s.vec(gravity(robot, backend))))
 
         # Inward pass: joint force f_i and moment n_i, then τ_γ.
         f = list(force)
-        n = [moment[b.index] + b.com_local.cross(force[b.index]) for b in bodies]
-        external = self._external_loads(robot, backend, bodies, x, f, n)
-        for b in reversed(bodies):
-            if b.parent is not None:
-                f_in_parent = b.R_local @ f[b.index]
-                f[b.parent] = f[b.parent] + f_in_parent
-                n[b.parent] = n[b.parent] + b.R_local @ n[b.index] + b.p_local.cross(f_in_parent)
-        tau = [b.axis_local.dot(n[b.index] if b.revolute else f[b.index]) for b in bodies]
+        n = [s.plus(moment[i], s.cross(centres[i][1], force[i])) for i in range(robot.dof)]
+        external = self._external_loads(robot, backend, bodies, x, [None] * robot.dof, [None] * robot.dof)
+        for i, f_e, n_e in external:                       # (10.40) the cuts' loads, taken off
+            f[i], n[i] = s.minus(f[i], s.vec(f_e)), s.minus(n[i], s.vec(n_e))
+        for j in reversed(placements):
+            if j.parent is not None:
+                f_in_parent = s.apply(j.R, f[j.index])
+                f[j.parent] = s.plus(f[j.parent], f_in_parent)
+                n[j.parent] = s.plus(n[j.parent], s.apply(j.R, n[j.index]), s.cross(j.p, f_in_parent))
+        tau = [s.out(s.dot(j.z, n[j.index] if j.revolute else f[j.index])) for j in placements]
         # the drive also turns the joint's rotor and overcomes its friction: τ_γ = z·n_γ + I_a q̈^γ + D_γ
         rotors, friction = rotor_inertias(robot, backend), joint_friction(robot, backend, x.qd)
         for gamma, inertia in rotors.items():
@@ -321,13 +329,16 @@ class Method(FormationMethod):
         for gamma, drag in friction.items():
             tau[gamma] = tau[gamma] + drag
 
+        def written_out() -> dict:                         # for the teaching pages, when they read them
+            return {**{name: [s.out_vec(v) for v in vs] for name, vs in (
+                        ("omega(i)", omega), ("omega_dot(i)", omega_dot), ("v_dot(i)", v_dot), ("F(i)", force),
+                        ("N(i)", moment), ("f(i)", f), ("n(i)", n))},
+                    "tau": tau, **joint_dynamics_intermediates(rotors, friction),
+                    **({"external (i, f_e, n_e)": external} if external else {})}
+
         return Formed(
             method=self.name, robot=robot, backend=backend, coordinates=x,
-            residuals=[tau[g] - x.tau[g] for g in range(robot.dof)],
-            intermediates={"omega(i)": omega, "omega_dot(i)": omega_dot, "v_dot(i)": v_dot,
-                           "F(i)": force, "N(i)": moment, "f(i)": f, "n(i)": n, "tau": tau,
-                           **joint_dynamics_intermediates(rotors, friction),
-                           **({"external (i, f_e, n_e)": external} if external else {})},
+            residuals=[tau[g] - x.tau[g] for g in range(robot.dof)], intermediates=Intermediates(written_out),
         )
 
     def _form_for(self, robot: Robot, backend: Backend, target: str) -> Formed | None:
@@ -379,8 +390,11 @@ class Method(FormationMethod):
         nq = robot.dof
         x = coordinates(backend, nq, robot.constraint_rows)
         bodies = forward_kinematics(robot, backend, x.q)
-        zero = Vec((backend.zero,) * 3)
-        omega, omega_dot, v_dot, _, _ = outward(bodies, x.qd, x.qdd, -gravity(robot, backend), zero)
+        s = Sparse(backend)
+        placements = [Placement.of(s, b) for b in bodies]
+        motion = outward(s, placements, [body_centre(s, b) for b in bodies], x.qd, x.qdd,
+                         s.neg(s.vec(gravity(robot, backend))))
+        omega, omega_dot, v_dot = ([s.out_vec(v) for v in vs] for vs in motion[:3])
         carriers = parameter_bodies(robot)
         Y = [[backend.zero] * (len(PARAMETERS) * len(carriers)) for _ in range(nq)]
         parameters = []
