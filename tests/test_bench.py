@@ -310,6 +310,7 @@ def test_a_run_killed_with_sigkill_keeps_every_finished_cell_and_the_rerun_runs_
 # ---------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_scale_records_sizes_and_fits_exponents(tmp_path):
     result = eombench("scale", "--n", "3..6", "--methods", "newton_euler", "--backends", "casadi",
                       "--out", str(tmp_path), "--json")

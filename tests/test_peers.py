@@ -264,6 +264,7 @@ def _bench(tmp_path, *args):
                           capture_output=True, text=True, timeout=600)
 
 
+@pytest.mark.slow
 def test_bench_runs_the_peers_beside_the_methods_and_compares_only_rows_of_one_target(tmp_path):
     done = _bench(tmp_path, "--robots", "planar_2r", "--methods", "newton_euler,urdf2casadi,adam_casadi",
                   "--backends", "casadi,symengine", "--target", "mhg,tau", "--repeat", "1")

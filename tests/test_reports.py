@@ -81,6 +81,7 @@ def test_every_figure_is_one_function_of_the_frame(store):
     assert (pairwise.to_numpy() < 1e-12).all() and (engines.to_numpy() < 1e-9).all()
 
 
+@pytest.mark.slow
 def test_the_report_shows_every_cell_including_the_killed_ones(store, tmp_path):
     result = eombench("report", str(store), "--out", str(tmp_path), "--format", "html,md,pdf", timeout=300)
     assert result.returncode == 0, result.stderr
@@ -217,6 +218,7 @@ def test_literature_formulas_are_in_one_place_and_say_what_was_confirmed():
     assert "Not confirmed" in note and "830n − 592" in note and "67,143" in note and "66,271" in note
 
 
+@pytest.mark.slow
 def test_the_stanford_arm_is_set_beside_kane_and_levinsons_published_count(tmp_path):
     """A real ``--target tau`` bench of the Stanford arm: its section of the report lists the published count
     (marked not confirmed) and each formed row's multiplications and additions as the store has them."""

@@ -34,15 +34,17 @@ only the upper triangle is formed (``a_γα`` is the same expression).
 
 The rest of (10.9), ``C(q, q̇) q̇ + g(q) = ΣΣ Γ_αβ,γ q̇^α q̇^β − Q_γ``, is the
 inverse dynamics at ``q̈ = 0``: Newton–Euler in body coordinates, gravity as the
-acceleration ``−g`` of the base, with the same ten parameters per body about
-its origin (Luh, Walker & Paul),
+acceleration ``−g`` of the base, each body's force and moment about its origin from
+its centre of mass ``c`` and central inertia ``J_C`` (Luh, Walker & Paul; a file's
+``J_C`` is mostly diagonal, where ``Ī`` about the origin is full),
 
 .. math::
 
-    f_i = m\\,\\dot v_i + \\dot\\omega_i\\times h + \\omega_i\\times(\\omega_i\\times h), \\qquad
-    n_i = \\bar I\\dot\\omega_i + \\omega_i\\times\\bar I\\omega_i + h\\times\\dot v_i ,
+    f_i = m\\,(\\dot v_i + \\dot\\omega_i\\times c + \\omega_i\\times(\\omega_i\\times c)), \\qquad
+    n_i = J_C\\dot\\omega_i + \\omega_i\\times J_C\\omega_i + c\\times f_i ,
 
-summed inward like the columns.  The residuals are
+summed inward like the columns (into a body at the base only its joint's share:
+nothing climbs further).  The residuals are
 
 .. math::
 
@@ -97,7 +99,7 @@ Cost: one inertia transform per body, one force transform per pair (body,
 ancestor) and one projection per pair — ``O(n d)`` for a tree of depth ``d`` —
 all in body axes, where each placement is a constant offset and one joint
 rotation.  Products with the model's exact zeros are never built
-(:class:`Sparse`), so a joint about ``z`` or a link along ``x`` costs what it
+(:class:`~eombench.methods.sparse.Sparse`), so a joint about ``z`` or a link along ``x`` costs what it
 would cost by hand.
 
 Examples
