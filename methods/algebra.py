@@ -299,12 +299,6 @@ def _vec(x: tuple, z: int = 0, o: int = 0) -> Vec:
     return v
 
 
-def unmarked(x: tuple) -> Vec:
-    """A :class:`Vec` of the 3-tuple ``x`` with nothing marked: for arithmetic that tracks its zeros itself (the
-    composite rigid bodies' structural zeros, ``None``) and builds thousands of vectors."""
-    return _vec(x)
-
-
 class Mat:
     """A 3×3 matrix of backend scalars, row-major: ``A @ v``, ``A @ B``, ``A.T`` (written out entry by entry; zeros
     and ones marked as in :class:`Vec`, bit ``3 r + k`` for entry ``(r, k)``)."""
@@ -416,11 +410,6 @@ def _row_times(row: tuple, zr: int, orr: int, v: tuple, zv: int, ov: int, zero) 
         terms.append(_product(row[k], v[k], orr >> k & 1, ov >> k & 1))
         ones += orr >> k & ov >> k & 1
     return _sum(terms, zero), int(len(terms) == 1 and ones == 1)
-
-
-def unmarked_mat(rows: tuple) -> Mat:
-    """A :class:`Mat` of three 3-tuples with nothing marked (:func:`unmarked`)."""
-    return _mat(rows)
 
 
 def _mat(rows: tuple, z: int = 0, o: int = 0) -> Mat:
