@@ -330,23 +330,11 @@ class Mat:
                 return _vec((a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z))
             zero = _zero_of(rows, zr, v, zv)
             out, zo, oo = [], 0, 0
-            for r in range(3):                              # _row_times, written out: the commonest product
-                row, skip, ones = rows[r], ((zr >> 3 * r) | zv) & 7, (orr >> 3 * r) & 7
-                total, terms, unit = None, 0, 0
-                for k in range(3):
-                    if skip >> k & 1:
-                        continue
-                    x, y = row[k], v[k]
-                    t = y if ones >> k & 1 else x if ov >> k & 1 else x * y
-                    total = t if total is None else total + t
-                    terms += 1
-                    unit = ones >> k & ov >> k & 1
-                if total is None:
-                    out.append(zero)
-                    zo |= 1 << r
-                else:
-                    out.append(total)
-                    oo |= (terms == 1 and unit) << r
+            for r in range(3):
+                entry, one = _row_times(rows[r], (zr >> 3 * r) & 7, (orr >> 3 * r) & 7, v, zv, ov, zero)
+                out.append(entry)
+                zo |= (entry is zero) << r
+                oo |= one << r
             return _vec(tuple(out), zo, oo)
         cols = tuple(zip(*other.rows))
         zc, oc = _transposed(other.z), _transposed(other.o)
@@ -432,17 +420,7 @@ def mat(backend: Backend, m) -> Mat:
 def numbers_times(A, v) -> tuple:
     """``A v`` of a model matrix and vector (numbers, exact rationals or parameters), in the model's own arithmetic,
     the zeros left out (the same sum ``mat(A) @ vec(v)`` forms)."""
-    return tuple(_number_sum([a * x for a, x in zip(row, v) if a != 0 and x != 0]) for row in A)
-
-
-def _number_sum(terms: list):
-    """``t_1 + t_2 + …`` left to right, ``0`` for no term."""
-    if not terms:
-        return 0
-    total = terms[0]
-    for t in terms[1:]:
-        total = total + t
-    return total
+    return tuple(_sum([a * x for a, x in zip(row, v) if a != 0 and x != 0], 0) for row in A)
 
 
 def placed(backend: Backend, A, B: Mat) -> Mat:
